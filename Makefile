@@ -1,0 +1,43 @@
+# Two commands for a new user: `make demo` and `make test` (see README.md).
+# DISTRO=jazzy (default, ROS 2 LTS) or DISTRO=kilted selects the locked ROS 2 wheel set.
+DISTRO ?= jazzy
+VENV ?= .venv$(if $(filter-out jazzy,$(DISTRO)),-$(DISTRO))
+PYTHON ?= python3
+BIN := $(VENV)/bin
+# DDS discovery stays on this machine; every ROS process inherits this.
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+SOURCES := $(shell git ls-files -co --exclude-standard -- setup.py setup.cfg package.xml 'shearpiezo_ros/*' 'sim_node/*' 'config/*' 2>/dev/null)
+
+.PHONY: demo test install lock bench clean
+
+demo: $(VENV)/.installed
+	$(BIN)/shearpiezo demo
+
+test: $(VENV)/.installed
+	$(BIN)/python -m pytest -p no:cacheprovider $(PYTEST_ARGS)
+
+install: $(VENV)/.installed
+
+# The ROS wheels and every other dependency at exact pins; then this package itself,
+# non-editable so that data_files (config/, package.xml, the ament index) land under share/.
+$(VENV)/.deps: lock/$(DISTRO).txt
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --disable-pip-version-check -q -r lock/$(DISTRO).txt
+	touch $@
+
+$(VENV)/.installed: $(VENV)/.deps $(SOURCES)
+	$(BIN)/pip install --disable-pip-version-check -q --no-deps --no-build-isolation --force-reinstall .
+	touch $@
+
+# Re-pin after editing lock/$(DISTRO).in: a scratch venv, then exact versions of what pip installed.
+lock:
+	rm -rf .venv-lock && $(PYTHON) -m venv .venv-lock
+	.venv-lock/bin/pip install -q -r lock/$(DISTRO).in
+	.venv-lock/bin/python lock/freeze.py > lock/$(DISTRO).txt
+	rm -rf .venv-lock
+
+bench: $(VENV)/.installed
+	for script in bench/bench_*.py; do $(BIN)/python $$script || exit 1; done
+
+clean:
+	rm -rf .venv .venv-* build install log

@@ -1,0 +1,48 @@
+# Parameters of the simulated rig: `--ros-args --params-file config/sim_rig.yaml` for each node,
+# or `shearpiezo graph up --config config/sim_rig.yaml`. Units are SI (see README, "Node graph").
+/**:
+  ros__parameters:
+    use_sim_time: true          # sim_node publishes /clock; everything else follows it
+
+sim_node:
+  ros__parameters:
+    use_sim_time: false         # sim_node is the clock
+    model_file: beam_model.npz  # in the package's config/ unless an absolute path
+    sample_rate_hz: 2000.0
+    lockstep: false
+    lockstep_timeout_s: 0.05
+    duration_s: 0.0             # 0 = run until stopped
+    disturbance_type: sine      # off | sine | chirp | noise
+    disturbance_amplitude_mps2: 1.0
+    disturbance_frequency_hz: 0.0   # 0 = the model's first natural frequency
+    disturbance_start_s: 0.0
+    disturbance_stop_s: 0.0     # 0 = never
+
+sensor_acquisition:
+  ros__parameters:
+    feedback_capacitance_f: 2.2e-8
+    feedback_resistance_ohm: 2.0e6
+    adc_range_v: 10.0
+
+tip_laser:
+  ros__parameters:
+    measuring_range_m: 0.01
+    resolution_m: 4.0e-7
+    noise_rms_m: 4.0e-7
+    seed: 1
+
+ppf_controller:
+  ros__parameters:
+    enabled: false
+    gain: 0.3
+    damping: 0.3
+    frequency_hz: 0.0           # 0 = the model's first natural frequency
+    h0: 0.0                     # 0 = the model's H0 (V_s/V_a at low frequency)
+    output_limit_v: 200.0
+
+actuator_driver:
+  ros__parameters:
+    voltage_limit_v: 200.0
+    slew_rate_v_per_s: 100000.0
+    watchdog_periods: 20
+    auto_arm: true              # simulation only: the driver refuses auto_arm on hardware

@@ -1,0 +1,36 @@
+"""ament_python package: rig nodes (shearpiezo_ros) and the simulated beam (sim_node)."""
+import glob
+
+from setuptools import setup
+
+PACKAGE = 'shearpiezo_ros'
+NODES = {
+    'sim_node': 'sim_node.node',
+    'actuator_driver': f'{PACKAGE}.nodes.actuator_driver',
+    'sensor_acquisition': f'{PACKAGE}.nodes.sensor_acquisition',
+    'tip_laser': f'{PACKAGE}.nodes.tip_laser',
+    'ppf_controller': f'{PACKAGE}.nodes.ppf_controller',
+}
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=[PACKAGE, f'{PACKAGE}.nodes', f'{PACKAGE}.cli', 'sim_node', 'sim_node.model'],
+    data_files=[
+        ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
+        (f'share/{PACKAGE}', ['package.xml']),
+        (f'share/{PACKAGE}/config', sorted(glob.glob('config/*'))),
+    ],
+    # ROS packages (rclpy, msgs) come from the distribution or the ros-* wheels in lock/.
+    install_requires=['setuptools', 'numpy', 'scipy', 'control', 'rosbags', 'PyYAML'],
+    zip_safe=True,
+    maintainer='shearpiezo_ros maintainers',
+    maintainer_email='shearpiezo@example.org',
+    description='PPF vibration control of a sandwich beam with piezoelectric shear transducers',
+    license='Apache-2.0',
+    python_requires='>=3.10',
+    entry_points={
+        'console_scripts': [f'{name} = {module}:main' for name, module in NODES.items()]
+        + [f'shearpiezo = {PACKAGE}.cli.main:main'],
+    },
+)

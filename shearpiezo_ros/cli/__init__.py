@@ -1,0 +1,1 @@
+"""The shearpiezo command-line tool: one module per subcommand."""

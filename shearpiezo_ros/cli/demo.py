@@ -1,0 +1,60 @@
+"""``shearpiezo demo`` (what ``make demo`` runs): the model's headline figures, then the
+paper's time-response experiment in lockstep simulation: a 1 m/s^2 base sine at f1, PPF
+switched on half-way, and the steady tip amplitude without and with control.
+"""
+from shearpiezo_ros import paths
+
+
+def register(subparsers):
+    parser = subparsers.add_parser('demo', help='model figures and a closed-loop simulation')
+    parser.add_argument('--duration', type=float, default=4.0, help='simulated seconds')
+    parser.add_argument('--gain', type=float, default=0.3, help='PPF gain g')
+    parser.set_defaults(func=run)
+
+
+def run(args):
+    from sim_node.model import headline
+    figures = headline(paths.config_path('beam_calibrated.yaml'))
+    print('Reduced model of the calibrated rig (config/beam_calibrated.yaml):')
+    for key, value in figures.items():
+        print(f'  {key}: {value}')
+    before, after = closed_loop_amplitudes(args.duration, args.gain)
+    print(f'\nLockstep simulation, base sine 1 m/s^2 at f1, PPF g = {args.gain} on at '
+          f'{args.duration / 2:.1f} s:')
+    print(f'  tip amplitude, PPF off: {before * 1e6:9.2f} um')
+    print(f'  tip amplitude, PPF on:  {after * 1e6:9.2f} um  ({after / before:.3f} x)')
+    return 0
+
+
+def closed_loop_amplitudes(duration_s, gain):
+    """Steady tip amplitude [m] before and after PPF is switched on at duration_s / 2."""
+    import rclpy
+    from rclpy.parameter import Parameter
+    from rclpy.signals import SignalHandlerOptions
+
+    from shearpiezo_ros import analysis, topics
+    from shearpiezo_ros.nodes import common, graph_nodes
+    from shearpiezo_ros.nodes.recorder import ScalarRecorder
+
+    rclpy.init(args=['--ros-args', '--params-file', str(paths.config_path('sim_rig.yaml'))],
+               signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        overrides = {'lockstep': True, 'duration_s': duration_s, 'disturbance.mode': 'sine',
+                     'disturbance.amplitude_m_per_s2': 1.0}
+        nodes = graph_nodes.build_all([Parameter(k, value=v) for k, v in overrides.items()])
+        driver, ppf, sim = nodes[0], nodes[1], nodes[-1]
+        ppf.set_parameters([Parameter('gain', value=gain)])
+        recorder = ScalarRecorder([topics.TIP_LASER])
+        half = duration_s / 2
+
+        def switch_on():
+            if sim.rig.time_s >= half and not ppf.get_parameter('enabled').value:
+                ppf.set_parameters([Parameter('enabled', value=True)])
+
+        common.spin_nodes([*nodes, recorder], 'events', between=switch_on)
+        t, z = recorder.arrays(topics.TIP_LASER)
+    finally:
+        rclpy.try_shutdown()
+    settle = min(1.0, half / 2)
+    return (analysis.steady_amplitude(t, z, half - settle, half),
+            analysis.steady_amplitude(t, z, duration_s - settle, duration_s))

@@ -1,0 +1,56 @@
+"""Where the driver, acquisition and laser nodes meet the rig: the hardware backends.
+
+``simulation`` (the only backend shipped) exchanges topics with ``sim_node``. A backend for
+the real rig implements :class:`DaqBackend` (DAC out, charge in) or :class:`LaserBackend` and
+is named by the nodes' read-only ``backend`` parameter; its driver library is imported when
+it is selected, and a missing library is an error that says what to install.
+"""
+import importlib
+
+
+class DaqBackend:
+    """The DAQ side of the rig (cRIO-9039 with NI 9201 in, NI 9264 out).
+
+    A backend calls ``on_sample(stamp_ns, sensor_charge_c)`` once per control period from
+    its own sample clock, and the driver calls ``write_voltage(stamp_ns, volts_at_actuator)``
+    with the safe applied voltage for that sample (already limited, slewed and on the DAC
+    grid; a backend divides by the amplifier gain and writes the code).
+    """
+
+    def write_voltage(self, stamp_ns, volts):
+        raise NotImplementedError
+
+    def close(self):
+        """Leave the output at 0 V and release the device."""
+
+
+class LaserBackend:
+    """The tip laser: calls ``on_sample(stamp_ns, displacement_m, in_range)`` per reading."""
+
+    def close(self):
+        """Release the device."""
+
+
+# backend name -> the Python module its driver needs and where that comes from
+HARDWARE_LIBRARIES = {
+    'nidaqmx': ('nidaqmx', 'the NI-DAQmx driver and `pip install nidaqmx`'),
+    'nifpga': ('nifpga', 'NI-RIO on the cRIO and `pip install nifpga`'),
+    'optoncdt': ('MEDAQLib', "Micro-Epsilon's MEDAQLib and its Python binding"),
+}
+
+
+def check_backend(name):
+    """Raise RuntimeError with what to install unless backend ``name`` can be used here."""
+    if name == 'simulation':
+        return
+    if name not in HARDWARE_LIBRARIES:
+        known = ', '.join(['simulation', *HARDWARE_LIBRARIES])
+        raise RuntimeError(f"backend '{name}' is unknown; known backends: {known}")
+    module, source = HARDWARE_LIBRARIES[name]
+    try:
+        importlib.import_module(module)
+    except ImportError as error:
+        raise RuntimeError(f"backend '{name}' needs the Python module '{module}' "
+                           f'({source}), which is not importable here: {error}') from None
+    raise RuntimeError(f"backend '{name}': its driver library is present, but this release "
+                       'ships only the simulation backend; implement DaqBackend for it')

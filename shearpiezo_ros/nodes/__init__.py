@@ -1,0 +1,1 @@
+"""ROS 2 nodes of the rig: thin adapters around the ROS-free core."""

@@ -1,0 +1,168 @@
+"""What every node shares: parameter declaration with descriptors, topic wiring from
+``topics``, validated runtime parameter changes, diagnostics, and a spin loop that stops
+cleanly on SIGINT/SIGTERM with either executor.
+"""
+import signal
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from shearpiezo_ros import topics
+
+STEADY = ClockType.STEADY_TIME
+
+
+class RigNode(Node):
+    """A node whose parameters are validated by its core before they take effect.
+
+    Subclasses declare parameters with :meth:`declare`, build their core, call
+    :meth:`accept_runtime_changes`, and implement ``apply(values)``,
+    which builds the core objects from a full ``{name: value}`` dict and raises ValueError
+    (naming the field) when the combination is invalid; then nothing changes.
+    """
+
+    def __init__(self, name, **kwargs):
+        super().__init__(name, **kwargs)
+        self._declared = []
+        self._diagnostics = None
+        self.finished = False  # set when the node's run is over (sim_node's duration)
+        self.declare_parameter('executor', 'events', ParameterDescriptor(
+            description="'events' (rclpy.experimental.EventsExecutor) or 'single'",
+            read_only=True))
+
+    # -- parameters ------------------------------------------------------------------
+    def declare(self, name, default, description, *, read_only=False, bounds=None):
+        """Declare a parameter with a descriptor; ``bounds`` = (low, high) inclusive."""
+        descriptor = ParameterDescriptor(description=description, read_only=read_only)
+        if bounds is not None and isinstance(default, float):
+            descriptor.floating_point_range = [
+                FloatingPointRange(from_value=float(bounds[0]), to_value=float(bounds[1]))]
+        elif bounds is not None and isinstance(default, int) and not isinstance(default, bool):
+            descriptor.integer_range = [
+                IntegerRange(from_value=int(bounds[0]), to_value=int(bounds[1]), step=1)]
+        self.declare_parameter(name, default, descriptor)
+        self._declared.append(name)
+
+    def accept_runtime_changes(self):
+        """From now on, parameter changes go through ``apply``; call at the end of __init__."""
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+    def values(self):
+        return {name: self.get_parameter(name).value for name in self._declared}
+
+    def _on_set_parameters(self, changes):
+        candidate = {**self.values(), **{p.name: p.value for p in changes}}
+        try:
+            self.apply(candidate)
+        except (ValueError, TypeError) as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
+
+    def apply(self, values):
+        raise NotImplementedError
+
+    # -- topics ----------------------------------------------------------------------
+    def publisher(self, topic):
+        return self.create_publisher(topic.type, topic.name, topic.qos)
+
+    def subscribe(self, topic, callback):
+        return self.create_subscription(topic.type, topic.name, callback, topic.qos)
+
+    def steady_timer(self, period_s, callback):
+        """A timer on the steady wall clock, independent of sim time."""
+        return self.create_timer(period_s, callback, clock=Clock(clock_type=STEADY))
+
+    # -- diagnostics -----------------------------------------------------------------
+    def publish_diagnostics_every(self, period_s, status_fn):
+        """Publish ``status_fn() -> (level, message, {key: value})`` on /diagnostics."""
+        publisher = self.publisher(topics.DIAGNOSTICS)
+
+        def publish():
+            level, message, values = status_fn()
+            status = DiagnosticStatus(level=level, name=self.get_fully_qualified_name(),
+                                      message=message, hardware_id='shearpiezo_rig')
+            status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+            array = DiagnosticArray(status=[status])
+            array.header.stamp = self.get_clock().now().to_msg()
+            publisher.publish(array)
+
+        self._diagnostics = self.steady_timer(period_s, publish)
+
+    def on_shutdown(self):
+        """Called once before the node is destroyed; the driver uses it to go to 0 V."""
+
+
+class RateMeter:
+    """Samples per second over the last diagnostics period, on the steady clock."""
+
+    def __init__(self):
+        self.count = 0
+        self._last_count = 0
+        self._last_time = time.monotonic()
+
+    def tick(self):
+        self.count += 1
+
+    def rate_hz(self):
+        now = time.monotonic()
+        rate = (self.count - self._last_count) / max(now - self._last_time, 1e-9)
+        self._last_count, self._last_time = self.count, now
+        return rate
+
+
+def make_executor(kind):
+    """'events' (about 2.5x less CPU, rclpy.experimental) or 'single' (SingleThreadedExecutor)."""
+    if kind == 'events':
+        try:
+            from rclpy.experimental import EventsExecutor
+            return EventsExecutor()
+        except ImportError:  # older rclpy: fall back
+            pass
+    from rclpy.executors import SingleThreadedExecutor
+    return SingleThreadedExecutor()
+
+
+def spin_nodes(nodes, executor_kind='events', between=None):
+    """Spin until SIGINT/SIGTERM, then let each node shut down cleanly.
+
+    EventsExecutor ignores SIGINT inside spin() and spin_until_future_complete() without a
+    timeout never returns, so this loop spins in bounded slices and watches a flag that
+    its own signal handlers set. ``between()``, if given, runs after every slice.
+    """
+    executor = make_executor(executor_kind)
+    for node in nodes:
+        executor.add_node(node)
+    stop = []
+    previous = {sig: signal.signal(sig, lambda *_: stop.append(True))
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        while not stop and rclpy.ok() and not any(n.finished for n in nodes):
+            executor.spin_once(timeout_sec=0.05)
+            if between is not None:
+                between()
+    finally:
+        for node in nodes:
+            node.on_shutdown()
+        for _ in range(20):  # let shutdown messages leave before the publishers go
+            executor.spin_once(timeout_sec=0.005)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        executor.shutdown(timeout_sec=1.0)
+        for node in nodes:
+            node.destroy_node()
+
+
+def main_for(*node_classes, args=None):
+    """Entry point body shared by every executable: init, build, spin, shut down."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        nodes = [cls() for cls in node_classes]
+        spin_nodes(nodes, nodes[0].get_parameter('executor').value)
+    finally:
+        rclpy.try_shutdown()

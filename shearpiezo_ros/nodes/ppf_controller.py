@@ -1,0 +1,90 @@
+"""ppf_controller: V_s -> V_a command through the PPF core (``shearpiezo_ros.ppf``).
+
+Gains are parameters, tuned at runtime through the standard parameter services (what
+``ros2 param set`` and ``shearpiezo param set`` call); an invalid value is refused with the
+core's reason and changes nothing. ``frequency_hz`` = 0 or ``h0`` = 0 at start-up mean "take
+f1 or H0 from the reduced model file".
+"""
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.parameter import Parameter
+from std_msgs.msg import Float64MultiArray
+
+from shearpiezo_ros import model_defaults, topics
+from shearpiezo_ros.nodes.common import RateMeter, RigNode, main_for
+from shearpiezo_ros.ppf import PPFController, PPFParameters
+
+
+class PpfControllerNode(RigNode):
+    def __init__(self, **kwargs):
+        super().__init__('ppf_controller', **kwargs)
+        self.declare('sample_rate_hz', 2000.0, 'control rate [Hz]', read_only=True,
+                     bounds=(1.0, 100000.0))
+        self.declare('model_file', 'beam_model.npz', 'reduced model giving the defaults of '
+                     'frequency_hz and h0', read_only=True)
+        self.declare('enabled', False, 'close the loop; when false the command is 0 V and '
+                     'the filter restarts from rest when enabled (bumpless)')
+        self.declare('gain', 0.3, 'PPF gain g, 0 <= g < 1', bounds=(0.0, 1.0))
+        self.declare('damping', 0.3, 'filter damping zeta_f > 0', bounds=(0.0, 10.0))
+        self.declare('frequency_hz', 0.0, 'filter frequency f_f [Hz] (0: the model\'s f1)')
+        self.declare('h0', 0.0, 'low-frequency gain of H22 = V_s/V_a [V/V] (0: the model\'s)')
+        self.declare('output_limit_v', 200.0, 'controller output saturation [V] (the '
+                     'driver enforces the actuator limits regardless)', read_only=True,
+                     bounds=(0.0, 1000.0))
+        self.declare('state_decimation', 20, 'publish /controller/state every N samples',
+                     bounds=(1, 100000))
+        self.rate = RateMeter()
+        self._samples = 0
+        self._enabled = False
+        self.controller = None
+        self._fill_model_defaults()
+        self.apply(self.values())
+        self.command_pub = self.publisher(topics.ACTUATOR_COMMAND)
+        self.state_pub = self.publisher(topics.CONTROLLER_STATE)
+        self.subscribe(topics.SENSOR_VOLTAGE, self._on_voltage)
+        self.publish_diagnostics_every(1.0, self._status)
+        self.accept_runtime_changes()
+
+    def _fill_model_defaults(self):
+        v = self.values()
+        if v['frequency_hz'] == 0.0 or v['h0'] == 0.0:
+            f1, h0 = model_defaults.first_mode_and_h0(v['model_file'])
+            self.set_parameters([Parameter('frequency_hz', value=v['frequency_hz'] or f1),
+                                 Parameter('h0', value=v['h0'] or h0)])
+
+    def apply(self, values):
+        params = PPFParameters(gain=values['gain'], damping=values['damping'],
+                               frequency_hz=values['frequency_hz'], h0=values['h0'])
+        if self.controller is None:
+            self.controller = PPFController(params, values['sample_rate_hz'],
+                                            values['output_limit_v'])
+        else:
+            self.controller.retune(params)
+        if not values['enabled']:
+            self.controller.reset()
+        self._enabled = values['enabled']
+
+    def _on_voltage(self, msg):
+        command = self.controller.step(msg.vector.x) if self._enabled else 0.0
+        self.rate.tick()
+        self.command_pub.publish(topics.scalar(command, msg.header.stamp))
+        self._samples += 1
+        if self._samples % self.get_parameter('state_decimation').value == 0:
+            s = self.controller.state
+            self.state_pub.publish(Float64MultiArray(data=[
+                command, s.v_a_1, float(self._enabled), float(self.controller.saturated)]))
+
+    def _status(self):
+        saturations = self.controller.saturation_count
+        level = DiagnosticStatus.WARN if self.controller.saturated else DiagnosticStatus.OK
+        p = self.controller.params
+        return level, 'enabled' if self._enabled else 'disabled', {
+            'rate_hz': f'{self.rate.rate_hz():.1f}', 'gain': p.gain, 'damping': p.damping,
+            'frequency_hz': p.frequency_hz, 'h0': p.h0, 'saturated_samples': saturations}
+
+
+def main(args=None):
+    main_for(PpfControllerNode, args=args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,58 @@
+"""sensor_acquisition: sensor charge -> charge amplifier -> 12-bit ADC -> V_s.
+
+The amplifier components and the ADC range are hardware, so their parameters are
+read-only; the arithmetic is in ``signal_chain``.
+"""
+from diagnostic_msgs.msg import DiagnosticStatus
+
+from shearpiezo_ros import hardware, topics
+from shearpiezo_ros.nodes.common import RateMeter, RigNode, main_for
+from shearpiezo_ros.signal_chain import Adc, ChargeAmplifier
+
+
+class SensorAcquisition(RigNode):
+    def __init__(self, **kwargs):
+        super().__init__('sensor_acquisition', **kwargs)
+        self.declare('backend', 'simulation', "hardware backend ('simulation')", read_only=True)
+        self.declare('sample_rate_hz', 2000.0, 'control rate [Hz]', read_only=True,
+                     bounds=(1.0, 100000.0))
+        self.declare('feedback_capacitance_f', 22e-9, 'charge amplifier C_f [F]',
+                     read_only=True, bounds=(1e-12, 1e-3))
+        self.declare('feedback_resistance_ohm', 2e6, 'charge amplifier R_f [Ohm]',
+                     read_only=True, bounds=(1.0, 1e12))
+        self.declare('adc_bits', 12, 'ADC resolution', read_only=True, bounds=(1, 32))
+        self.declare('adc_range_v', 10.0, 'ADC input range +/- [V]', read_only=True,
+                     bounds=(1e-3, 100.0))
+        v = self.values()
+        hardware.check_backend(v['backend'])
+        self.amplifier = ChargeAmplifier(v['sample_rate_hz'], v['feedback_capacitance_f'],
+                                         v['feedback_resistance_ohm'])
+        self.adc = Adc(v['adc_bits'], v['adc_range_v'])
+        self.rate = RateMeter()
+        self.voltage_pub = self.publisher(topics.SENSOR_VOLTAGE)
+        self.subscribe(topics.SENSOR_CHARGE, self._on_charge)
+        self.publish_diagnostics_every(1.0, self._status)
+        self.accept_runtime_changes()
+
+    def apply(self, values):
+        """Every parameter here is read-only: rclpy refuses changes before this is asked."""
+
+    def _on_charge(self, msg):
+        volts, clipped = self.adc.sample(self.amplifier.step(msg.vector.x))
+        self.rate.tick()
+        self.voltage_pub.publish(topics.scalar(volts, msg.header.stamp, flag=clipped))
+
+    def _status(self):
+        clipped = self.adc.clipped_samples
+        level = DiagnosticStatus.WARN if clipped else DiagnosticStatus.OK
+        return level, f'{clipped} clipped samples' if clipped else 'ok', {
+            'rate_hz': f'{self.rate.rate_hz():.1f}', 'samples': self.adc.samples,
+            'clipped_samples': clipped}
+
+
+def main(args=None):
+    main_for(SensorAcquisition, args=args)
+
+
+if __name__ == '__main__':
+    main()

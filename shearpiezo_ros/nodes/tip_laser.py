@@ -1,0 +1,57 @@
+"""tip_laser: true tip displacement -> optoNCDT-1900-like reading z2 (NaN when out of range).
+
+The sensor's range, resolution and noise are hardware, so read-only; the arithmetic is in
+``signal_chain.LaserSensor``.
+"""
+from diagnostic_msgs.msg import DiagnosticStatus
+
+from shearpiezo_ros import hardware, topics
+from shearpiezo_ros.nodes.common import RateMeter, RigNode, main_for
+from shearpiezo_ros.signal_chain import LaserSensor
+
+
+class TipLaser(RigNode):
+    def __init__(self, **kwargs):
+        super().__init__('tip_laser', **kwargs)
+        self.declare('backend', 'simulation', "hardware backend ('simulation')", read_only=True)
+        self.declare('measuring_range_m', 10e-3, 'full measuring range [m]', read_only=True,
+                     bounds=(1e-6, 1.0))
+        self.declare('resolution_m', 0.4e-6, 'output resolution [m]', read_only=True,
+                     bounds=(1e-12, 1e-2))
+        self.declare('noise_rms_m', 0.4e-6, 'measurement noise, rms [m]', read_only=True,
+                     bounds=(0.0, 1e-2))
+        self.declare('seed', 0, 'noise seed (reproducible runs)', read_only=True,
+                     bounds=(0, 2**31 - 1))
+        v = self.values()
+        hardware.check_backend(v['backend'])
+        self.laser = LaserSensor(v['measuring_range_m'], v['resolution_m'], v['noise_rms_m'],
+                                 v['seed'])
+        self.rate = RateMeter()
+        self.out_of_range = 0
+        self.reading_pub = self.publisher(topics.TIP_LASER)
+        self.subscribe(topics.TIP_DISPLACEMENT_TRUE, self._on_tip)
+        self.publish_diagnostics_every(1.0, self._status)
+        self.accept_runtime_changes()
+
+    def apply(self, values):
+        """Every parameter here is read-only: rclpy refuses changes before this is asked."""
+
+    def _on_tip(self, msg):
+        value, in_range = self.laser.measure(msg.vector.x)
+        self.out_of_range += not in_range
+        self.rate.tick()
+        self.reading_pub.publish(topics.scalar(value, msg.header.stamp, flag=not in_range))
+
+    def _status(self):
+        level = DiagnosticStatus.WARN if self.out_of_range else DiagnosticStatus.OK
+        message = f'{self.out_of_range} readings out of range' if self.out_of_range else 'ok'
+        return level, message, {'rate_hz': f'{self.rate.rate_hz():.1f}',
+                                'out_of_range_readings': self.out_of_range}
+
+
+def main(args=None):
+    main_for(TipLaser, args=args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,32 @@
+"""Where the installed package keeps its data (config/, package.xml).
+
+Three layouts are supported, tried in order:
+1. an ament install (colcon on a ROS 2 distribution): ``get_package_share_directory``;
+2. ``pip install .`` into a venv: data_files land under ``<sys.prefix>/share``;
+3. the source tree (``pip install -e .`` or ``PYTHONPATH``), which installs no data_files.
+"""
+import pathlib
+import sys
+
+PACKAGE = 'shearpiezo_ros'
+
+
+def _candidate_share_dirs():
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        yield pathlib.Path(get_package_share_directory(PACKAGE))
+    except (ImportError, LookupError, ValueError, OSError):  # no ament index here
+        pass
+    yield pathlib.Path(sys.prefix) / 'share' / PACKAGE
+    yield pathlib.Path(__file__).resolve().parent.parent
+
+
+def config_path(name: str) -> pathlib.Path:
+    """Return the path of ``config/<name>`` from the first layout that has it."""
+    tried = []
+    for share in _candidate_share_dirs():
+        path = share / 'config' / name
+        if path.is_file():
+            return path
+        tried.append(str(path))
+    raise FileNotFoundError(f"config file '{name}' not found; looked in: {', '.join(tried)}")

@@ -1,0 +1,85 @@
+"""Every topic and service of the node graph: name, type and QoS, defined once.
+
+All values are SI. Scalar signals travel as ``geometry_msgs/Vector3Stamped`` with the value
+in ``vector.x``: ROS 2's standard interfaces have no stamped scalar, and the stamp (the
+sample's time) is what lets lockstep match answers to samples and lets a bag be replayed
+and timed. ``vector.y`` and ``vector.z`` are 0 unless a topic below says otherwise.
+"""
+from dataclasses import dataclass
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Vector3Stamped
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+# The control path is lossless: lockstep waits for every answer, and a lost sample would be
+# a deadline miss. Depth 100 rides out a 50 ms stall at 2 kHz without dropping.
+CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+# rclpy's time source subscribes /clock BEST_EFFORT depth 1; a RELIABLE publisher matches it.
+CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+STATUS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+
+@dataclass(frozen=True, eq=False)
+class Topic:
+    name: str
+    type: type
+    qos: QoSProfile
+    unit: str
+    doc: str
+
+
+CLOCK = Topic('/clock', Clock, CLOCK_QOS, 's', 'simulated time, one message per sample')
+BASE_ACCELERATION = Topic('/beam/base_acceleration', Vector3Stamped, CONTROL_QOS, 'm/s^2',
+                          'disturbance z1\'\' applied to the clamp (sim_node)')
+SENSOR_CHARGE = Topic('/beam/sensor_charge', Vector3Stamped, CONTROL_QOS, 'C',
+                      'charge of the short-circuited shear sensor (sim_node or DAQ)')
+TIP_DISPLACEMENT_TRUE = Topic('/beam/tip_displacement', Vector3Stamped, CONTROL_QOS, 'm',
+                              'true tip displacement relative to the base (sim_node)')
+SENSOR_VOLTAGE = Topic('/sensor/voltage', Vector3Stamped, CONTROL_QOS, 'V',
+                       'V_s, charge-amplifier output after the 12-bit ADC; y = 1 if clipped')
+TIP_LASER = Topic('/laser/tip_displacement', Vector3Stamped, CONTROL_QOS, 'm',
+                  'z2 measured by the laser; NaN and y = 1 when out of range')
+ACTUATOR_COMMAND = Topic('/controller/actuator_command', Vector3Stamped, CONTROL_QOS, 'V',
+                         'V_a requested by the controller (before the driver\'s limits)')
+CONTROLLER_STATE = Topic('/controller/state', Float64MultiArray, STATUS_QOS, 'V, V/s',
+                         'PPF state [command V, previous command V, enabled, saturated], decimated')
+ACTUATOR_APPLIED = Topic('/actuator/applied_voltage', Vector3Stamped, CONTROL_QOS, 'V',
+                         'voltage on the piezo after limits, slew and DAC quantisation')
+DIAGNOSTICS = Topic('/diagnostics', DiagnosticArray, STATUS_QOS, '-',
+                    'rate, deadline misses, saturation, clipping, watchdog, per node')
+
+ALL_TOPICS = (CLOCK, BASE_ACCELERATION, SENSOR_CHARGE, TIP_DISPLACEMENT_TRUE, SENSOR_VOLTAGE,
+              TIP_LASER, ACTUATOR_COMMAND, CONTROLLER_STATE, ACTUATOR_APPLIED, DIAGNOSTICS)
+
+
+@dataclass(frozen=True)
+class Service:
+    name: str
+    type: type
+    doc: str
+
+
+ARM = Service('/actuator_driver/arm', Trigger, 'arm the driver; clears a latched e-stop')
+DISARM = Service('/actuator_driver/disarm', Trigger, 'ramp to 0 V and refuse commands')
+EMERGENCY_STOP = Service('/actuator_driver/emergency_stop', Trigger,
+                         'ramp to 0 V at the slew limit and latch until re-armed')
+ALL_SERVICES = (ARM, DISARM, EMERGENCY_STOP)
+
+
+def scalar(value, stamp, flag=0.0):
+    """A stamped scalar message: ``value`` in vector.x, ``flag`` in vector.y."""
+    msg = Vector3Stamped()
+    msg.header.stamp = stamp
+    msg.vector.x = float(value)
+    msg.vector.y = float(flag)
+    return msg
+
+
+def stamp_ns(msg):
+    """The message stamp in integer nanoseconds (sample identity in lockstep)."""
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec

@@ -1,0 +1,1 @@
+"""Helpers for tests that run real ROS 2 processes on loopback."""

@@ -1,0 +1,31 @@
+"""Start the rig graph as separate processes from the installed executables."""
+from harness.processes import wait_until
+from shearpiezo_ros import params_files, paths, topics
+
+RIG_NODES = ('actuator_driver', 'ppf_controller', 'sensor_acquisition', 'tip_laser')
+
+
+def ros_args(params_file, node, overrides, directory):
+    """Arguments for ``node``: the graph's params file, then its overrides in a second one."""
+    args = ['--ros-args', '--params-file', str(params_file)]
+    if overrides:
+        args += ['--params-file', params_files.write_overrides({node: overrides}, directory)]
+    return args
+
+
+def start_graph(processes, probe, sim=None, rig=None, params_file=None):
+    """Start the four rig nodes, wait until the probe sees them, then start sim_node.
+
+    ``sim`` and ``rig`` are parameter overrides ({name: value}) for sim_node and for every
+    rig node; returns {name: Popen}.
+    """
+    params_file = params_file or paths.config_path('sim_rig.yaml')
+    logs = processes.log_dir
+    procs = {name: processes.start(name, *ros_args(params_file, name, (rig or {}).get(name), logs))
+             for name in RIG_NODES}
+    for topic in (topics.TIP_LASER, topics.ACTUATOR_APPLIED, topics.ACTUATOR_COMMAND,
+                  topics.SENSOR_VOLTAGE):
+        wait_until(lambda t=topic: probe.count_publishers(t.name) > 0, 20.0,
+                   what=f'a publisher of {topic.name}')
+    procs['sim_node'] = processes.start('sim_node', *ros_args(params_file, 'sim_node', sim, logs))
+    return procs

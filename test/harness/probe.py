@@ -1,0 +1,52 @@
+"""One rclpy node inside the test process, spun by a background executor thread."""
+import threading
+
+_state = {}
+
+
+def node():
+    """The session's probe node (created on first use)."""
+    if 'node' not in _state:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        context = rclpy.Context()
+        rclpy.init(context=context)
+        probe = rclpy.create_node('shearpiezo_test_probe', context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(probe)
+        thread = threading.Thread(target=executor.spin, daemon=True)
+        thread.start()
+        _state.update(node=probe, context=context, executor=executor, thread=thread)
+    return _state['node']
+
+
+def shutdown():
+    """Stop the probe so its Fast DDS files are released before clean-up."""
+    if 'node' in _state:
+        _state['executor'].shutdown(timeout_sec=2.0)
+        _state['node'].destroy_node()
+        _state['context'].try_shutdown()
+        _state['thread'].join(timeout=2.0)
+        _state.clear()
+
+
+class Recording:
+    """Record stamped scalar topics on the probe node: ``{topic name: [(stamp_ns, value)]}``."""
+
+    def __init__(self, probe, recorded):
+        from shearpiezo_ros import topics
+        self.rows = {t.name: [] for t in recorded}
+        self._probe = probe
+        self._subs = [probe.create_subscription(
+            t.type, t.name, lambda m, rows=self.rows[t.name]: rows.append(
+                (topics.stamp_ns(m), m.vector.x)), t.qos) for t in recorded]
+
+    def close(self):
+        for sub in self._subs:
+            self._probe.destroy_subscription(sub)
+        self._subs = []
+
+    def series(self, topic):
+        """(time_s, values) sorted by stamp, as lists."""
+        rows = sorted(self.rows[topic.name])
+        return [s * 1e-9 for s, _ in rows], [v for _, v in rows]

@@ -1,0 +1,84 @@
+"""Start installed executables as real processes and always tear them down.
+
+Each process gets its own process group, so teardown reaches its children too:
+SIGINT first (nodes shut down cleanly, the actuator goes to 0 V), SIGKILL after a timeout.
+"""
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+
+def executable(name):
+    """Path of an installed executable: ament layout first (what ``ros2 run`` runs), then bin/."""
+    prefix = pathlib.Path(sys.prefix)
+    for candidate in (prefix / 'lib' / 'shearpiezo_ros' / name, prefix / 'bin' / name):
+        if candidate.is_file():
+            return candidate
+    raise FileNotFoundError(f'executable {name!r} is not installed under {prefix}')
+
+
+class ProcessGroup:
+    """The processes one test started; ``stop_all`` leaves no orphan."""
+
+    def __init__(self, log_dir):
+        self.log_dir = pathlib.Path(log_dir)
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self._procs = []
+
+    def start(self, name, *args, env=None, path=None):
+        """Start installed executable ``name`` (or the one at ``path``) with ``args``.
+
+        ``env`` replaces the environment when given. Returns the Popen.
+        """
+        log = open(self.log_dir / f'{name}-{len(self._procs)}.log', 'wb')
+        proc = subprocess.Popen(
+            [str(path or executable(name)), *args], stdout=log, stderr=subprocess.STDOUT,
+            env=os.environ.copy() if env is None else env, start_new_session=True)
+        proc.log_path = pathlib.Path(log.name)
+        log.close()
+        self._procs.append(proc)
+        return proc
+
+    def stop(self, proc, timeout=5.0):
+        """SIGINT the process group, SIGKILL it if it is still there after ``timeout`` s."""
+        _signal_group(proc, signal.SIGINT)
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            _signal_group(proc, signal.SIGKILL)
+            proc.wait()
+        _signal_group(proc, signal.SIGKILL)  # children that outlived their parent
+        return proc.returncode
+
+    def kill(self, proc):
+        """SIGKILL the process group at once: a crash, as far as the others can tell."""
+        _signal_group(proc, signal.SIGKILL)
+        proc.wait()
+
+    def stop_all(self):
+        for proc in reversed(self._procs):
+            self.stop(proc)
+
+    @staticmethod
+    def log(proc):
+        return proc.log_path.read_text(errors='replace')
+
+
+def _signal_group(proc, sig):
+    try:
+        os.killpg(proc.pid, sig)
+    except ProcessLookupError:
+        pass
+
+
+def wait_until(predicate, timeout, interval=0.05, what='condition'):
+    """Poll ``predicate`` until true; raise TimeoutError naming ``what``."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+        time.sleep(interval)
+    raise TimeoutError(f'{what} not reached within {timeout} s')

@@ -1,0 +1,31 @@
+"""The harness's promise: no orphan process, even for a child that ignores SIGINT."""
+import os
+import sys
+
+from harness.processes import ProcessGroup, wait_until
+
+STUBBORN = ('import os, signal, subprocess, sys, time;'
+            'signal.signal(signal.SIGINT, signal.SIG_IGN);'
+            'child = subprocess.Popen([sys.executable, "-c", "import signal, time;'
+            'signal.signal(signal.SIGINT, signal.SIG_IGN); time.sleep(600)"]);'
+            'print(child.pid, flush=True); time.sleep(600)')
+
+
+def test_stop_kills_a_process_group_that_ignores_sigint(tmp_path, monkeypatch):
+    group = ProcessGroup(tmp_path)
+    monkeypatch.setattr('harness.processes.executable', lambda name: sys.executable)
+    proc = group.start('python', '-c', STUBBORN)
+    wait_until(lambda: proc.log_path.read_text().strip(), 10, what='the child started')
+    child = int(proc.log_path.read_text().split()[0])
+    group.stop(proc, timeout=0.5)
+    assert proc.returncode is not None
+    wait_until(lambda: not _alive(child), 5, what='the child gone')
+
+
+def _alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    with open(f'/proc/{pid}/stat') as stat:  # a zombie waiting for init is gone too
+        return stat.read().split()[2] != 'Z'
