@@ -31,6 +31,12 @@ DISTURBANCE_HELP = {
     'start_s': 'switch-on time [s]', 'stop_s': 'switch-off time [s] (0: never)'}
 
 
+# (topic, publishers, subscribers) that must exist before the first sample
+LOOP_LINKS = ((topics.SENSOR_CHARGE, 1, 1), (topics.TIP_DISPLACEMENT_TRUE, 1, 1),
+              (topics.SENSOR_VOLTAGE, 1, 1), (topics.ACTUATOR_COMMAND, 1, 1),
+              (topics.ACTUATOR_APPLIED, 1, 1))
+
+
 class SimNode(RigNode):
     def __init__(self, **kwargs):
         super().__init__('sim_node', **kwargs)
@@ -42,6 +48,8 @@ class SimNode(RigNode):
                      read_only=True)
         self.declare('lockstep_timeout_s', 0.05, 'wait for an answer before a deadline miss',
                      bounds=(1e-4, 10.0))
+        self.declare('start_delay_s', 0.5, 'wait after the loop is discovered [s]',
+                     bounds=(0.0, 60.0))
         self.declare('duration_s', 0.0, 'simulated seconds to run, then exit (0: forever)',
                      bounds=(0.0, 1e9))
         for field, default in DISTURBANCE_DEFAULTS.items():
@@ -56,6 +64,7 @@ class SimNode(RigNode):
         self.latencies_s = collections.deque(maxlen=20000)
         self.rate = RateMeter()
         self._sent_at = None
+        self._ready_since = None
         self.pubs = {t.name: self.publisher(t) for t in (
             topics.CLOCK, topics.BASE_ACCELERATION, topics.SENSOR_CHARGE,
             topics.TIP_DISPLACEMENT_TRUE)}
@@ -78,9 +87,19 @@ class SimNode(RigNode):
 
     # -- stepping --------------------------------------------------------------------
     def _graph_ready(self):
-        return (self.count_subscribers(topics.SENSOR_CHARGE.name) > 0
-                and self.count_subscribers(topics.TIP_DISPLACEMENT_TRUE.name) > 0
-                and self.count_publishers(topics.ACTUATOR_APPLIED.name) > 0)
+        """Every link of the loop discovered, then ``start_delay_s`` for the matching.
+
+        A sample lost to a late match would be a deadline miss and would shift the laser's
+        noise stream, so lockstep runs start only once the whole chain is there.
+        """
+        complete = all(self.count_publishers(t.name) >= pubs and
+                       self.count_subscribers(t.name) >= subs for t, pubs, subs in LOOP_LINKS)
+        if not complete:
+            self._ready_since = None
+        elif self._ready_since is None:
+            self._ready_since = time.monotonic()
+        delay = self.get_parameter('start_delay_s').value
+        return complete and time.monotonic() - self._ready_since >= delay
 
     def _publish_sample(self):
         sample = self.rig.sample()
