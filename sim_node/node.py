@@ -31,10 +31,9 @@ DISTURBANCE_HELP = {
     'start_s': 'switch-on time [s]', 'stop_s': 'switch-off time [s] (0: never)'}
 
 
-# (topic, publishers, subscribers) that must exist before the first sample
-LOOP_LINKS = ((topics.SENSOR_CHARGE, 1, 1), (topics.TIP_DISPLACEMENT_TRUE, 1, 1),
-              (topics.SENSOR_VOLTAGE, 1, 1), (topics.ACTUATOR_COMMAND, 1, 1),
-              (topics.ACTUATOR_APPLIED, 1, 1))
+# Topics of the loop that need a publisher and a subscriber before the first sample
+LOOP_TOPICS = (topics.SENSOR_CHARGE, topics.TIP_DISPLACEMENT_TRUE, topics.SENSOR_VOLTAGE,
+               topics.ACTUATOR_COMMAND, topics.ACTUATOR_APPLIED)
 
 
 class SimNode(RigNode):
@@ -92,8 +91,8 @@ class SimNode(RigNode):
         A sample lost to a late match would be a deadline miss and would shift the laser's
         noise stream, so lockstep runs start only once the whole chain is there.
         """
-        complete = all(self.count_publishers(t.name) >= pubs and
-                       self.count_subscribers(t.name) >= subs for t, pubs, subs in LOOP_LINKS)
+        complete = all(self.count_publishers(t.name) and self.count_subscribers(t.name)
+                       for t in LOOP_TOPICS)
         if not complete:
             self._ready_since = None
         elif self._ready_since is None:
