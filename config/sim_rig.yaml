@@ -12,11 +12,13 @@ sim_node:
     lockstep: false
     lockstep_timeout_s: 0.05
     duration_s: 0.0             # 0 = run until stopped
-    disturbance_type: sine      # off | sine | chirp | noise
-    disturbance_amplitude_mps2: 1.0
-    disturbance_frequency_hz: 0.0   # 0 = the model's first natural frequency
-    disturbance_start_s: 0.0
-    disturbance_stop_s: 0.0     # 0 = never
+    clock_decimation: 10        # /clock every 10 samples; /daq/sample_clock every sample
+    disturbance:                # base acceleration z1'', switchable at runtime
+      mode: sine                # off | sine | chirp | noise
+      amplitude_m_per_s2: 1.0
+      frequency_hz: 0.0         # 0 = the model's first natural frequency
+      start_s: 0.0
+      stop_s: 0.0               # 0 = never
 
 sensor_acquisition:
   ros__parameters:

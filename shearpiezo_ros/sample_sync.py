@@ -20,6 +20,11 @@ class SampleTicker:
         self._answered = -1
         self._early = {}
 
+    @property
+    def last_answered(self):
+        """Stamp of the last sample answered (-1 before the first)."""
+        return self._answered
+
     def on_clock(self, stamp):
         if stamp <= self._answered or stamp == self._pending:
             return

@@ -17,6 +17,20 @@ def _require_positive_finite(name, value):
         raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
 
 
+def _elementwise(one, values):
+    """``one(x) -> (value, flag)`` on a scalar, or element by element on an array.
+
+    The nodes convert one sample at a time, where plain floats are several times faster
+    than numpy; arrays (offline use) go through the very same per-sample arithmetic.
+    """
+    if np.ndim(values) == 0:
+        return one(float(values))
+    pairs = [one(x) for x in np.asarray(values, dtype=float).ravel().tolist()]
+    shape = np.shape(values)
+    return (np.array([p[0] for p in pairs], dtype=float).reshape(shape),
+            np.array([p[1] for p in pairs], dtype=bool).reshape(shape))
+
+
 class ChargeAmplifier:
     """Inverting charge amplifier: sensor charge q [C] in, output voltage V_s [V] out.
 
@@ -182,14 +196,18 @@ class Quantiser:
         clipped : bool or numpy.ndarray of bool
             True where the input was outside the code range or NaN.
         """
-        x = np.asarray(value_v, dtype=float)
-        with np.errstate(invalid='ignore', over='ignore'):  # NaN and +-inf are flagged
-            raw = np.round(x / self.lsb_v)
-            clipped = ~((raw >= self.min_code) & (raw <= self.max_code))
-        code = np.clip(raw, self.min_code, self.max_code)  # NaN stays NaN
-        if code.ndim == 0:
-            return float(code), bool(clipped)
-        return code, clipped
+        return _elementwise(self._code_of, value_v)
+
+    def _code_of(self, x):
+        """(code, clipped) of one voltage, in plain floats: the per-sample path of a node."""
+        if math.isnan(x):
+            return math.nan, True
+        raw = x / self.lsb_v
+        if math.isinf(raw):
+            return float(self.max_code if raw > 0 else self.min_code), True
+        code = round(raw)  # ties to even, as numpy's rounding
+        clipped = not self.min_code <= code <= self.max_code
+        return float(min(max(code, self.min_code), self.max_code)), clipped
 
     def from_code(self, code):
         """Voltage [V] of a code (integer or array of integers)."""
@@ -239,8 +257,12 @@ class Adc:
     def sample(self, value_v):
         """Convert one voltage or an array of voltages; see :meth:`Quantiser.quantise`."""
         value, clipped = self.quantiser.quantise(value_v)
-        self.samples += int(np.size(clipped))
-        self.clipped_samples += int(np.count_nonzero(clipped))
+        if isinstance(clipped, bool):
+            self.samples += 1
+            self.clipped_samples += clipped
+        else:
+            self.samples += clipped.size
+            self.clipped_samples += int(np.count_nonzero(clipped))
         return value, clipped
 
 
@@ -309,15 +331,15 @@ class LaserSensor:
         in_range : bool or numpy.ndarray of bool
             False where the target is outside the measuring range (or not finite).
         """
-        z = np.asarray(displacement_m, dtype=float)
-        noise = self.noise_rms_m * self._rng.standard_normal(z.shape)
-        with np.errstate(invalid='ignore'):
-            in_range = np.abs(z - self.range_centre_m) <= self.measuring_range_m / 2
-        reading = np.round((z + self.offset_m + noise) / self.resolution_m) * self.resolution_m
-        value = np.where(in_range, reading, np.nan)
-        if value.ndim == 0:
-            return float(value), bool(in_range)
-        return value, in_range
+        return _elementwise(self._measure_one, displacement_m)
+
+    def _measure_one(self, z):
+        """(reading, in_range) of one displacement, in plain floats (a node's per-sample path)."""
+        noise = self.noise_rms_m * self._rng.standard_normal()  # drawn even when out of range
+        in_range = abs(z - self.range_centre_m) <= self.measuring_range_m / 2  # False for NaN
+        if not in_range:
+            return math.nan, False
+        return round((z + self.offset_m + noise) / self.resolution_m) * self.resolution_m, True
 
     def reset(self):
         """Restart the noise stream from the seed."""

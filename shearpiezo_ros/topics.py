@@ -10,16 +10,19 @@ from dataclasses import dataclass
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
+
+from shearpiezo_ros import cdr
 
 # The control path is lossless: lockstep waits for every answer, and a lost sample would be
 # a deadline miss. Depth 100 rides out a 50 ms stall at 2 kHz without dropping.
 CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
-# rclpy's time source subscribes /clock BEST_EFFORT depth 1; a RELIABLE publisher matches it.
+# rclpy's time sources subscribe /clock BEST_EFFORT depth 1; a RELIABLE publisher serves them.
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 STATUS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -33,7 +36,14 @@ class Topic:
     doc: str
 
 
-CLOCK = Topic('/clock', Clock, CLOCK_QOS, 's', 'simulated time, one message per sample')
+CLOCK = Topic('/clock', Clock, CLOCK_QOS, 's',
+              'ROS sim time of every node, every clock_decimation samples (sim_node)')
+# Every node's time source wakes on /clock; the sample-by-sample tick has its own topic
+# with one subscriber, so /clock can be sparse (in separate processes, each /clock message
+# wakes five of them).
+SAMPLE_CLOCK = Topic('/daq/sample_clock', Clock, CONTROL_QOS, 's',
+                     'scan clock, one tick per sample at t_k: what the actuator driver '
+                     'counts periods by (sim_node, or the DAQ backend)')
 BASE_ACCELERATION = Topic('/beam/base_acceleration', Vector3Stamped, CONTROL_QOS, 'm/s^2',
                           'disturbance z1\'\' applied to the clamp (sim_node)')
 SENSOR_CHARGE = Topic('/beam/sensor_charge', Vector3Stamped, CONTROL_QOS, 'C',
@@ -53,7 +63,7 @@ ACTUATOR_APPLIED = Topic('/actuator/applied_voltage', Vector3Stamped, CONTROL_QO
 DIAGNOSTICS = Topic('/diagnostics', DiagnosticArray, STATUS_QOS, '-',
                     'rate, deadline misses, saturation, clipping, watchdog, per node')
 
-ALL_TOPICS = (CLOCK, BASE_ACCELERATION, SENSOR_CHARGE, TIP_DISPLACEMENT_TRUE, SENSOR_VOLTAGE,
+ALL_TOPICS = (CLOCK, SAMPLE_CLOCK, BASE_ACCELERATION, SENSOR_CHARGE, TIP_DISPLACEMENT_TRUE, SENSOR_VOLTAGE,
               TIP_LASER, ACTUATOR_COMMAND, CONTROLLER_STATE, ACTUATOR_APPLIED, DIAGNOSTICS)
 
 
@@ -71,13 +81,37 @@ EMERGENCY_STOP = Service('/actuator_driver/emergency_stop', Trigger,
 ALL_SERVICES = (ARM, DISARM, EMERGENCY_STOP)
 
 
-def scalar(value, stamp, flag=0.0):
-    """A stamped scalar message: ``value`` in vector.x, ``flag`` in vector.y."""
-    msg = Vector3Stamped()
-    msg.header.stamp = stamp
-    msg.vector.x = float(value)
-    msg.vector.y = float(flag)
-    return msg
+class ScalarPublisher:
+    """Publish stamped scalars: value in vector.x, ``flag`` in vector.y (see ``cdr``)."""
+
+    def __init__(self, publisher):
+        self._publisher = publisher
+
+    def publish(self, value, stamp_ns, flag=0.0):
+        """``stamp_ns``: the sample's time [ns, int], which identifies it along the loop."""
+        self._publisher.publish(cdr.pack_scalar(stamp_ns, float(value), float(flag)))
+
+
+def scalar_callback(callback):
+    """Adapt ``callback(stamp_ns, value, flag)`` to a raw subscription's serialized bytes."""
+    return _decoding(cdr.unpack_scalar, Vector3Stamped,
+                     lambda m: (stamp_ns(m), m.vector.x, m.vector.y), callback)
+
+
+def clock_callback(callback):
+    """Adapt ``callback(stamp_ns)`` to a raw /clock subscription's serialized bytes."""
+    return _decoding(lambda data: (cdr.unpack_clock(data),), Clock,
+                     lambda m: (m.clock.sec * 1_000_000_000 + m.clock.nanosec,), callback)
+
+
+def _decoding(unpack, msg_type, fields_of, callback):
+    def receive(data):
+        try:
+            fields = unpack(data)
+        except cdr.UnsupportedEncoding:  # a sender with another CDR flavour: decode fully
+            fields = fields_of(deserialize_message(data, msg_type))
+        callback(*fields)
+    return receive
 
 
 def stamp_ns(msg):

@@ -18,6 +18,7 @@ SWEEPS = ('linear', 'log')
 # Noise is drawn in fixed blocks, each from its own stream keyed by (seed, block index):
 # sample k then depends only on the seed and k, not on how the samples were requested.
 _NOISE_BLOCK = 4096
+_VALUE_BLOCK = 256  # samples value() computes at once
 
 
 @dataclass(frozen=True)
@@ -140,10 +141,19 @@ class BaseDisturbance:
         if not isinstance(spec, DisturbanceSpec):
             spec = DisturbanceSpec.from_dict(spec)
         self._spec = spec
+        self._value_cache = (0, [])  # (first sample, values) of the block value() serves
 
     def value(self, k):
-        """z1'' at sample ``k`` (int >= 0) [m/s^2]; equal to ``block(k, 1)[0]``."""
-        return float(self.block(k, 1)[0])
+        """z1'' at sample ``k`` (int >= 0) [m/s^2]; equal to ``block(k, 1)[0]``.
+
+        Served from a block computed ahead, so a node stepping sample by sample pays the
+        vectorised cost once per block.
+        """
+        first, values = self._value_cache
+        if not first <= k < first + len(values):
+            first, values = k, self.block(k, _VALUE_BLOCK).tolist()
+            self._value_cache = (first, values)
+        return values[k - first]
 
     def block(self, k0, n):
         """z1'' at samples ``k0 .. k0 + n - 1`` [m/s^2], shape (n,)."""

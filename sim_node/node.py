@@ -1,19 +1,19 @@
 """sim_node: the simulated beam, replaying the reduced FE model at the control rate.
 
-Publishes /clock and, per sample, the base acceleration, the sensor charge and the true tip
-displacement; holds the actuator voltage the driver answers with. Real-time mode steps on a
+Per sample it publishes the scan tick (/daq/sample_clock) and the sensor charge, holds the
+actuator voltage the driver answers with, and, once the loop has answered, the base
+acceleration, the true tip displacement and, every ``clock_decimation`` samples, /clock
+(every node's sim time). Real-time mode steps on a
 wall-clock timer; lockstep mode steps as soon as the loop has answered the current sample
 (or after ``lockstep_timeout_s``, counted as a deadline miss), so runs are deterministic.
 """
-import collections
 import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from rclpy.time import Time
-from rosgraph_msgs.msg import Clock
 
-from shearpiezo_ros import model_defaults, topics
+from shearpiezo_ros import cdr, model_defaults, topics
+from shearpiezo_ros.analysis import LatencyHistogram
 from shearpiezo_ros.nodes.common import RateMeter, RigNode, main_for
 from sim_node.disturbance import DisturbanceSpec
 from sim_node.rig_sim import SimulatedRig
@@ -32,7 +32,7 @@ DISTURBANCE_HELP = {
 
 
 # Topics of the loop that need a publisher and a subscriber before the first sample
-LOOP_TOPICS = (topics.SENSOR_CHARGE, topics.TIP_DISPLACEMENT_TRUE, topics.SENSOR_VOLTAGE,
+LOOP_TOPICS = (topics.SAMPLE_CLOCK, topics.SENSOR_CHARGE, topics.TIP_DISPLACEMENT_TRUE, topics.SENSOR_VOLTAGE,
                topics.ACTUATOR_COMMAND, topics.ACTUATOR_APPLIED)
 
 
@@ -41,14 +41,15 @@ class SimNode(RigNode):
         super().__init__('sim_node', **kwargs)
         self.declare('model_file', 'beam_model.npz', 'reduced model (config/ or absolute)',
                      read_only=True)
-        self.declare('sample_rate_hz', 2000.0, 'control rate [Hz]', read_only=True,
-                     bounds=(1.0, 100000.0))
+        self.declare_sample_rate()
         self.declare('lockstep', False, 'step when the loop answers (deterministic)',
                      read_only=True)
         self.declare('lockstep_timeout_s', 0.05, 'wait for an answer before a deadline miss',
                      bounds=(1e-4, 10.0))
         self.declare('start_delay_s', 0.5, 'wait after the loop is discovered [s]',
                      bounds=(0.0, 60.0))
+        self.declare('clock_decimation', 10, 'publish /clock every N samples (node clocks '
+                     'then advance in steps of N periods)', read_only=True, bounds=(1, 100000))
         self.declare('duration_s', 0.0, 'simulated seconds to run, then exit (0: forever)',
                      bounds=(0.0, 1e9))
         for field, default in DISTURBANCE_DEFAULTS.items():
@@ -57,18 +58,24 @@ class SimNode(RigNode):
         self.model = _load(v['model_file'])
         self.rig = SimulatedRig(self.model, v['sample_rate_hz'], self._disturbance_spec(v))
         self.period_ns = round(1e9 / v['sample_rate_hz'])
+        self.lockstep = v['lockstep']
+        self.clock_decimation = v['clock_decimation']
+        self.apply(v)
         self.latest_answer_v = 0.0
         self.answered = False
         self.deadline_misses = 0
-        self.latencies_s = collections.deque(maxlen=20000)
+        self.latency = LatencyHistogram()  # sample sent -> answer received in time
         self.rate = RateMeter()
         self._sent_at = None
+        self._sample = None
+        self._observed_k = -1
         self._ready_since = None
-        self.pubs = {t.name: self.publisher(t) for t in (
-            topics.CLOCK, topics.BASE_ACCELERATION, topics.SENSOR_CHARGE,
-            topics.TIP_DISPLACEMENT_TRUE)}
-        self.applied_sub = self.subscribe(topics.ACTUATOR_APPLIED, self._on_applied)
-        if v['lockstep']:
+        self.clock_pub = self.publisher(topics.CLOCK)
+        self.sample_clock_pub = self.publisher(topics.SAMPLE_CLOCK)
+        self.base_pub, self.tip_pub, self.charge_pub = (self.scalar_publisher(t) for t in (
+            topics.BASE_ACCELERATION, topics.TIP_DISPLACEMENT_TRUE, topics.SENSOR_CHARGE))
+        self.applied_sub = self.subscribe_scalar(topics.ACTUATOR_APPLIED, self._on_applied)
+        if self.lockstep:
             self.steady_timer(v['lockstep_timeout_s'] / 4, self._lockstep_watch)
         else:
             self.steady_timer(1.0 / v['sample_rate_hz'], self._realtime_tick)
@@ -77,6 +84,9 @@ class SimNode(RigNode):
 
     def apply(self, values):
         self.rig.disturbance.configure(self._disturbance_spec(values))
+        self.duration_s = values['duration_s']
+        self.timeout_s = values['lockstep_timeout_s']
+        self.start_delay_s = values['start_delay_s']
 
     def _disturbance_spec(self, values):
         fields = {f: values[f'disturbance.{f}'] for f in DISTURBANCE_DEFAULTS}
@@ -97,71 +107,81 @@ class SimNode(RigNode):
             self._ready_since = None
         elif self._ready_since is None:
             self._ready_since = time.monotonic()
-        delay = self.get_parameter('start_delay_s').value
-        return complete and time.monotonic() - self._ready_since >= delay
+        return complete and time.monotonic() - self._ready_since >= self.start_delay_s
 
     def _publish_sample(self):
-        sample = self.rig.sample()
-        stamp = Time(nanoseconds=sample.k * self.period_ns).to_msg()
-        self.pubs[topics.CLOCK.name].publish(Clock(clock=stamp))
-        self.pubs[topics.BASE_ACCELERATION.name].publish(
-            topics.scalar(sample.base_acceleration_m_per_s2, stamp))
-        self.pubs[topics.TIP_DISPLACEMENT_TRUE.name].publish(
-            topics.scalar(sample.tip_displacement_m, stamp))
+        """The loop's inputs at t_k: the scan tick, then the sensor charge."""
+        self._sample = self.rig.sample()
+        stamp = self._sample.k * self.period_ns
+        self.sample_clock_pub.publish(cdr.pack_clock(stamp))
         self._sent_at = time.monotonic()
         self.answered = False
-        self.pubs[topics.SENSOR_CHARGE.name].publish(topics.scalar(sample.sensor_charge_c, stamp))
+        self.charge_pub.publish(self._sample.sensor_charge_c, stamp)
+
+    def _publish_observations(self, sample):
+        """What only watchers use (laser, recorders, node clocks), stamped t_k but sent
+        off the loop's critical path: in one process callbacks run in arrival order, and
+        in separate ones the next sample should leave first."""
+        stamp = sample.k * self.period_ns
+        if sample.k % self.clock_decimation == 0:
+            self.clock_pub.publish(cdr.pack_clock(stamp))
+        self.base_pub.publish(sample.base_acceleration_m_per_s2, stamp)
+        self.tip_pub.publish(sample.tip_displacement_m, stamp)
+        self._observed_k = sample.k
 
     def _advance(self):
         if not self.answered:
             self.deadline_misses += 1
+        served = self._sample
         self.rig.advance(self.latest_answer_v)
         self.rate.tick()
-        duration = self.get_parameter('duration_s').value
-        if duration and self.rig.time_s >= duration:
-            self.finished = True
-            return
-        self._publish_sample()
+        finished = self.duration_s and self.rig.time_s >= self.duration_s
+        if not finished:
+            self._publish_sample()
+        if self._observed_k != served.k:
+            self._publish_observations(served)
+        if finished:
+            wall_s = time.monotonic() - self._started_at
+            self.get_logger().info(
+                f'finished: {self.rig.k} samples in {wall_s:.3f} s wall '
+                f'({self.rig.k / wall_s:.0f} samples/s), {self.deadline_misses} deadline misses')
+            self.finished.set_result(True)
 
-    def _on_applied(self, msg):
-        self.latest_answer_v = msg.vector.x
-        if self._sent_at is None or topics.stamp_ns(msg) != self.rig.k * self.period_ns:
+    def _on_applied(self, stamp_ns, applied_v, _):
+        self.latest_answer_v = applied_v
+        if self._sent_at is None or stamp_ns != self.rig.k * self.period_ns:
             return  # a late answer (its sample was already stepped) or before the start
         self.answered = True
-        self.latencies_s.append(time.monotonic() - self._sent_at)
-        if self.get_parameter('lockstep').value and not self.finished:
+        self.latency.add(time.monotonic() - self._sent_at)
+        if not self.lockstep:
+            self._publish_observations(self._sample)  # in the time left before the tick
+        elif not self.finished.done():
             self._advance()
 
     def _start_if_ready(self):
         if self._sent_at is None and self._graph_ready():
+            self._started_at = time.monotonic()
             self._publish_sample()
         return self._sent_at is not None
 
     def _lockstep_watch(self):
-        if self._start_if_ready() and not self.finished and \
-                time.monotonic() - self._sent_at > self.get_parameter('lockstep_timeout_s').value:
+        if self._start_if_ready() and not self.finished.done() and \
+                time.monotonic() - self._sent_at > self.timeout_s:
             self._advance()
 
     def _realtime_tick(self):
-        if self._start_if_ready() and not self.finished:
+        if self._start_if_ready() and not self.finished.done():
             self._advance()
 
     # -- diagnostics -----------------------------------------------------------------
     def _status(self):
         values = {'rate_hz': f'{self.rate.rate_hz():.1f}', 'sample': self.rig.k,
                   'sim_time_s': f'{self.rig.time_s:.4f}', 'deadline_misses': self.deadline_misses}
-        values.update(latency_percentiles(self.latencies_s))
+        if self.latency.count:
+            values.update({f'latency_p{q}_s': f'{self.latency.percentile(q):.6f}'
+                           for q in (50, 99)})
         level = DiagnosticStatus.WARN if self.deadline_misses else DiagnosticStatus.OK
         return level, f'{self.deadline_misses} deadline misses', values
-
-
-def latency_percentiles(latencies_s):
-    """p50 and p99 of the sample-to-answer latency [s] as diagnostics entries."""
-    if not latencies_s:
-        return {}
-    ordered = sorted(latencies_s)
-    return {f'latency_p{p}_s': f'{ordered[min(len(ordered) - 1, len(ordered) * p // 100)]:.6f}'
-            for p in (50, 99)}
 
 
 def _load(model_file):

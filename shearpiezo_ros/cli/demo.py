@@ -42,16 +42,18 @@ def closed_loop_amplitudes(duration_s, gain):
         overrides = {'lockstep': True, 'duration_s': duration_s, 'disturbance.mode': 'sine',
                      'disturbance.amplitude_m_per_s2': 1.0}
         nodes = graph_nodes.build_all([Parameter(k, value=v) for k, v in overrides.items()])
-        driver, ppf, sim = nodes[0], nodes[1], nodes[-1]
+        ppf = nodes[1]
         ppf.set_parameters([Parameter('gain', value=gain)])
         recorder = ScalarRecorder([topics.TIP_LASER])
         half = duration_s / 2
 
-        def switch_on():
-            if sim.rig.time_s >= half and not ppf.get_parameter('enabled').value:
+        def switch_on(msg):  # on the charge of each sample, before V_s reaches the PPF
+            if topics.stamp_ns(msg) >= half * 1e9 and not ppf.get_parameter('enabled').value:
                 ppf.set_parameters([Parameter('enabled', value=True)])
 
-        common.spin_nodes([*nodes, recorder], 'events', between=switch_on)
+        recorder.create_subscription(topics.SENSOR_CHARGE.type, topics.SENSOR_CHARGE.name,
+                                     switch_on, topics.SENSOR_CHARGE.qos)
+        common.spin_nodes([*nodes, recorder], 'events')
         t, z = recorder.arrays(topics.TIP_LASER)
     finally:
         rclpy.try_shutdown()

@@ -5,7 +5,6 @@ latches a ramp to 0 V until re-armed. All arithmetic is in ``actuator_safety``; 
 ticks (one per sample) is in ``sample_sync``.
 """
 from diagnostic_msgs.msg import DiagnosticStatus
-from rclpy.time import Time
 
 from shearpiezo_ros import hardware, topics
 from shearpiezo_ros.actuator_safety import ActuatorLimits, ActuatorSafety, ArmState
@@ -16,9 +15,8 @@ from shearpiezo_ros.sample_sync import SampleTicker
 class ActuatorDriver(RigNode):
     def __init__(self, **kwargs):
         super().__init__('actuator_driver', **kwargs)
-        self.declare('backend', 'simulation', "hardware backend ('simulation')", read_only=True)
-        self.declare('sample_rate_hz', 2000.0, 'control rate [Hz]', read_only=True,
-                     bounds=(1.0, 100000.0))
+        self.declare_backend()
+        self.declare_sample_rate()
         self.declare('voltage_limit_v', 200.0, 'operator limit at the actuator [V]; the '
                      'hardware ceiling (200 V from DAC and amplifier, 320 V field limit) '
                      'always applies', bounds=(0.0, 320.0))
@@ -32,11 +30,9 @@ class ActuatorDriver(RigNode):
         self.safety = ActuatorSafety(_limits(values), values['sample_rate_hz'])
         self.rate = RateMeter()
         self.ticker = SampleTicker(self._tick)
-        self.applied_pub = self.publisher(topics.ACTUATOR_APPLIED)
-        self.subscribe(topics.ACTUATOR_COMMAND,
-                       lambda m: self.ticker.on_command(topics.stamp_ns(m), m.vector.x))
-        self.subscribe(topics.CLOCK, lambda m: self.ticker.on_clock(
-            m.clock.sec * 1_000_000_000 + m.clock.nanosec))
+        self.applied_pub = self.scalar_publisher(topics.ACTUATOR_APPLIED)
+        self.subscribe_scalar(topics.ACTUATOR_COMMAND, self._on_command)
+        self.subscribe_clock(topics.SAMPLE_CLOCK, self.ticker.on_clock)
         for service, handler in ((topics.ARM, self._arm), (topics.DISARM, self._disarm),
                                  (topics.EMERGENCY_STOP, self._estop)):
             self.create_service(service.type, service.name, handler)
@@ -51,12 +47,15 @@ class ActuatorDriver(RigNode):
                                slew_rate_v_per_s=limits.slew_rate_v_per_s,
                                watchdog_periods=limits.watchdog_periods)
 
+    def _on_command(self, stamp_ns, command_v, _):
+        self.ticker.on_command(stamp_ns, command_v)
+
     def _tick(self, stamp_ns, command_v):
         if command_v is not None:
             self.safety.command(command_v)
         applied = self.safety.tick()
         self.rate.tick()
-        self.applied_pub.publish(topics.scalar(applied, Time(nanoseconds=stamp_ns).to_msg()))
+        self.applied_pub.publish(applied, stamp_ns)
 
     def _arm(self, request, response):
         response.success = self.safety.arm()
@@ -89,7 +88,8 @@ class ActuatorDriver(RigNode):
     def on_shutdown(self):
         """Going down: e-stop and ramp to 0 V at the slew rate, publishing each step."""
         self.safety.emergency_stop()
-        stamp = self.get_clock().now().nanoseconds
+        # after the last sample answered (node clocks follow the sparse /clock)
+        stamp = max(self.ticker.last_answered, self.get_clock().now().nanoseconds)
         period = int(1e9 / self.get_parameter('sample_rate_hz').value)
         for _ in range(100000):
             if self.safety.applied_v == 0.0:

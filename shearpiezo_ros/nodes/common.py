@@ -2,7 +2,9 @@
 ``topics``, validated runtime parameter changes, diagnostics, and a spin loop that stops
 cleanly on SIGINT/SIGTERM with either executor.
 """
+import gc
 import signal
+import sys
 import time
 
 import rclpy
@@ -10,12 +12,15 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 
 from shearpiezo_ros import topics
 
 STEADY = ClockType.STEADY_TIME
+SWITCH_INTERVAL_S = 2e-4  # GIL hand-over request interval while the graph spins
 
 
 class RigNode(Node):
@@ -31,7 +36,7 @@ class RigNode(Node):
         super().__init__(name, **kwargs)
         self._declared = []
         self._diagnostics = None
-        self.finished = False  # set when the node's run is over (sim_node's duration)
+        self.finished = Future()  # done when the node's run is over (sim_node's duration)
         self.declare_parameter('executor', 'events', ParameterDescriptor(
             description="'events' (rclpy.experimental.EventsExecutor) or 'single'",
             read_only=True))
@@ -48,6 +53,15 @@ class RigNode(Node):
                 IntegerRange(from_value=int(bounds[0]), to_value=int(bounds[1]), step=1)]
         self.declare_parameter(name, default, descriptor)
         self._declared.append(name)
+
+    def declare_sample_rate(self):
+        """The control rate every sample-driven node shares (fixed while running)."""
+        self.declare('sample_rate_hz', 2000.0, 'control rate [Hz]', read_only=True,
+                     bounds=(1.0, 100000.0))
+
+    def declare_backend(self):
+        """Which hardware a rig node talks to; see ``shearpiezo_ros.hardware``."""
+        self.declare('backend', 'simulation', "hardware backend ('simulation')", read_only=True)
 
     def accept_runtime_changes(self):
         """From now on, parameter changes go through ``apply``; call at the end of __init__."""
@@ -71,8 +85,21 @@ class RigNode(Node):
     def publisher(self, topic):
         return self.create_publisher(topic.type, topic.name, topic.qos)
 
+    def scalar_publisher(self, topic):
+        return topics.ScalarPublisher(self.publisher(topic))
+
     def subscribe(self, topic, callback):
         return self.create_subscription(topic.type, topic.name, callback, topic.qos)
+
+    def subscribe_scalar(self, topic, callback):
+        """``callback(stamp_ns, value, flag)`` per sample, decoded straight from the bytes."""
+        return self.create_subscription(topic.type, topic.name,
+                                        topics.scalar_callback(callback), topic.qos, raw=True)
+
+    def subscribe_clock(self, topic, callback):
+        """``callback(stamp_ns)`` per Clock message, decoded straight from the bytes."""
+        return self.create_subscription(topic.type, topic.name, topics.clock_callback(callback),
+                                        topic.qos, raw=True)
 
     def steady_timer(self, period_s, callback):
         """A timer on the steady wall clock, independent of sim time."""
@@ -128,34 +155,55 @@ def make_executor(kind):
     return SingleThreadedExecutor()
 
 
-def spin_nodes(nodes, executor_kind='events', between=None):
-    """Spin until SIGINT/SIGTERM, then let each node shut down cleanly.
+def spin_nodes(nodes, executor_kind='events'):
+    """Spin until SIGINT/SIGTERM or until a node's ``finished`` future is done, then let
+    each node shut down cleanly.
 
     EventsExecutor ignores SIGINT inside spin() and spin_until_future_complete() without a
-    timeout never returns, so this loop spins in bounded slices and watches a flag that
-    its own signal handlers set. ``between()``, if given, runs after every slice.
+    timeout never returns, so this loop spins in bounded slices (all callbacks of a slice
+    run inside the executor, without a Python round trip per callback) and watches a flag
+    that its own signal handlers set.
     """
     executor = make_executor(executor_kind)
+    finished = Future()
     for node in nodes:
         executor.add_node(node)
+        node.finished.add_done_callback(lambda _: finished.done() or finished.set_result(True))
     stop = []
     previous = {sig: signal.signal(sig, lambda *_: stop.append(True))
                 for sig in (signal.SIGINT, signal.SIGTERM)}
+    # Everything built so far lives as long as the nodes: keep it out of the collector's
+    # sweeps, which would otherwise stall a sample now and then for milliseconds.
+    gc.collect()
+    gc.freeze()
+    # rclpy's and Fast DDS's own threads take the GIL now and then; a callback waiting
+    # for it should wait a fraction of a sample period, not Python's default 5 ms.
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
     try:
-        while not stop and rclpy.ok() and not any(n.finished for n in nodes):
-            executor.spin_once(timeout_sec=0.05)
-            if between is not None:
-                between()
+        while not stop and rclpy.ok() and not finished.done():
+            executor.spin_until_future_complete(finished, timeout_sec=0.05)
     finally:
         for node in nodes:
             node.on_shutdown()
         for _ in range(20):  # let shutdown messages leave before the publishers go
             executor.spin_once(timeout_sec=0.005)
+        wait_until_acknowledged(nodes)
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         executor.shutdown(timeout_sec=1.0)
         for node in nodes:
             node.destroy_node()
+
+
+def wait_until_acknowledged(nodes, timeout_s=1.0):
+    """Wait, at most ``timeout_s`` in all, until every reliable subscriber has acknowledged
+    what the nodes published: a recorder then gets the last samples of a finished run,
+    which the exit of the process would otherwise take with it."""
+    deadline = time.monotonic() + timeout_s
+    for publisher in (p for node in nodes for p in node.publishers):
+        left_s = deadline - time.monotonic()
+        if left_s <= 0 or not publisher.wait_for_all_acked(Duration(seconds=left_s)):
+            return
 
 
 def main_for(*node_classes, args=None):

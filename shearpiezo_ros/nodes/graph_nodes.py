@@ -6,7 +6,9 @@ from shearpiezo_ros.nodes.tip_laser import TipLaser
 from sim_node.node import SimNode
 
 
-def build_all(sim_overrides=()):
-    """Instantiate every node; ``sim_overrides`` are rclpy Parameters for sim_node."""
-    return [ActuatorDriver(), PpfControllerNode(), SensorAcquisition(), TipLaser(),
-            SimNode(parameter_overrides=list(sim_overrides))]
+def build_all(sim_overrides=(), **node_options):
+    """Instantiate every node; ``sim_overrides`` are rclpy Parameters for sim_node and
+    ``node_options`` go to every node (``context=...``)."""
+    return [*(cls(**node_options) for cls in (ActuatorDriver, PpfControllerNode,
+                                               SensorAcquisition, TipLaser)),
+            SimNode(parameter_overrides=list(sim_overrides), **node_options)]

@@ -17,8 +17,7 @@ from shearpiezo_ros.ppf import PPFController, PPFParameters
 class PpfControllerNode(RigNode):
     def __init__(self, **kwargs):
         super().__init__('ppf_controller', **kwargs)
-        self.declare('sample_rate_hz', 2000.0, 'control rate [Hz]', read_only=True,
-                     bounds=(1.0, 100000.0))
+        self.declare_sample_rate()
         self.declare('model_file', 'beam_model.npz', 'reduced model giving the defaults of '
                      'frequency_hz and h0', read_only=True)
         self.declare('enabled', False, 'close the loop; when false the command is 0 V and '
@@ -38,9 +37,9 @@ class PpfControllerNode(RigNode):
         self.controller = None
         self._fill_model_defaults()
         self.apply(self.values())
-        self.command_pub = self.publisher(topics.ACTUATOR_COMMAND)
+        self.command_pub = self.scalar_publisher(topics.ACTUATOR_COMMAND)
         self.state_pub = self.publisher(topics.CONTROLLER_STATE)
-        self.subscribe(topics.SENSOR_VOLTAGE, self._on_voltage)
+        self.subscribe_scalar(topics.SENSOR_VOLTAGE, self._on_voltage)
         self.publish_diagnostics_every(1.0, self._status)
         self.accept_runtime_changes()
 
@@ -62,13 +61,14 @@ class PpfControllerNode(RigNode):
         if not values['enabled']:
             self.controller.reset()
         self._enabled = values['enabled']
+        self._state_decimation = values['state_decimation']
 
-    def _on_voltage(self, msg):
-        command = self.controller.step(msg.vector.x) if self._enabled else 0.0
+    def _on_voltage(self, stamp_ns, sensor_v, _):
+        command = self.controller.step(sensor_v) if self._enabled else 0.0
         self.rate.tick()
-        self.command_pub.publish(topics.scalar(command, msg.header.stamp))
+        self.command_pub.publish(command, stamp_ns)
         self._samples += 1
-        if self._samples % self.get_parameter('state_decimation').value == 0:
+        if self._samples % self._state_decimation == 0:
             s = self.controller.state
             self.state_pub.publish(Float64MultiArray(data=[
                 command, s.v_a_1, float(self._enabled), float(self.controller.saturated)]))

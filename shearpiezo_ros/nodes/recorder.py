@@ -1,6 +1,7 @@
 """An in-process recorder of stamped scalar topics (used by the demo and the benchmarks)."""
 import numpy as np
 from rclpy.node import Node
+from rclpy.task import Future
 
 from shearpiezo_ros import topics
 
@@ -11,7 +12,7 @@ class ScalarRecorder(Node):
     def __init__(self, recorded, name='shearpiezo_recorder', **kwargs):
         super().__init__(name, **kwargs)
         self.samples = {t.name: [] for t in recorded}
-        self.finished = False
+        self.finished = Future()  # never done: the recorder runs as long as the graph
         for topic in recorded:
             self.create_subscription(topic.type, topic.name, self._keep(topic.name), topic.qos)
 

@@ -13,9 +13,8 @@ from shearpiezo_ros.signal_chain import Adc, ChargeAmplifier
 class SensorAcquisition(RigNode):
     def __init__(self, **kwargs):
         super().__init__('sensor_acquisition', **kwargs)
-        self.declare('backend', 'simulation', "hardware backend ('simulation')", read_only=True)
-        self.declare('sample_rate_hz', 2000.0, 'control rate [Hz]', read_only=True,
-                     bounds=(1.0, 100000.0))
+        self.declare_backend()
+        self.declare_sample_rate()
         self.declare('feedback_capacitance_f', 22e-9, 'charge amplifier C_f [F]',
                      read_only=True, bounds=(1e-12, 1e-3))
         self.declare('feedback_resistance_ohm', 2e6, 'charge amplifier R_f [Ohm]',
@@ -29,18 +28,18 @@ class SensorAcquisition(RigNode):
                                          v['feedback_resistance_ohm'])
         self.adc = Adc(v['adc_bits'], v['adc_range_v'])
         self.rate = RateMeter()
-        self.voltage_pub = self.publisher(topics.SENSOR_VOLTAGE)
-        self.subscribe(topics.SENSOR_CHARGE, self._on_charge)
+        self.voltage_pub = self.scalar_publisher(topics.SENSOR_VOLTAGE)
+        self.subscribe_scalar(topics.SENSOR_CHARGE, self._on_charge)
         self.publish_diagnostics_every(1.0, self._status)
         self.accept_runtime_changes()
 
     def apply(self, values):
         """Every parameter here is read-only: rclpy refuses changes before this is asked."""
 
-    def _on_charge(self, msg):
-        volts, clipped = self.adc.sample(self.amplifier.step(msg.vector.x))
+    def _on_charge(self, stamp_ns, charge_c, _):
+        volts, clipped = self.adc.sample(self.amplifier.step(charge_c))
         self.rate.tick()
-        self.voltage_pub.publish(topics.scalar(volts, msg.header.stamp, flag=clipped))
+        self.voltage_pub.publish(volts, stamp_ns, flag=clipped)
 
     def _status(self):
         clipped = self.adc.clipped_samples

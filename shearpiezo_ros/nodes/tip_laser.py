@@ -13,7 +13,7 @@ from shearpiezo_ros.signal_chain import LaserSensor
 class TipLaser(RigNode):
     def __init__(self, **kwargs):
         super().__init__('tip_laser', **kwargs)
-        self.declare('backend', 'simulation', "hardware backend ('simulation')", read_only=True)
+        self.declare_backend()
         self.declare('measuring_range_m', 10e-3, 'full measuring range [m]', read_only=True,
                      bounds=(1e-6, 1.0))
         self.declare('resolution_m', 0.4e-6, 'output resolution [m]', read_only=True,
@@ -28,19 +28,19 @@ class TipLaser(RigNode):
                                  v['seed'])
         self.rate = RateMeter()
         self.out_of_range = 0
-        self.reading_pub = self.publisher(topics.TIP_LASER)
-        self.subscribe(topics.TIP_DISPLACEMENT_TRUE, self._on_tip)
+        self.reading_pub = self.scalar_publisher(topics.TIP_LASER)
+        self.subscribe_scalar(topics.TIP_DISPLACEMENT_TRUE, self._on_tip)
         self.publish_diagnostics_every(1.0, self._status)
         self.accept_runtime_changes()
 
     def apply(self, values):
         """Every parameter here is read-only: rclpy refuses changes before this is asked."""
 
-    def _on_tip(self, msg):
-        value, in_range = self.laser.measure(msg.vector.x)
+    def _on_tip(self, stamp_ns, displacement_m, _):
+        value, in_range = self.laser.measure(displacement_m)
         self.out_of_range += not in_range
         self.rate.tick()
-        self.reading_pub.publish(topics.scalar(value, msg.header.stamp, flag=not in_range))
+        self.reading_pub.publish(value, stamp_ns, flag=not in_range)
 
     def _status(self):
         level = DiagnosticStatus.WARN if self.out_of_range else DiagnosticStatus.OK

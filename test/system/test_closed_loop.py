@@ -13,7 +13,8 @@ SINE = {'lockstep': True, 'disturbance.mode': 'sine', 'disturbance.amplitude_m_p
 
 
 def run_lockstep(processes, probe, duration_s, ppf=None, recorded=(topics.TIP_LASER,)):
-    """Run the graph for ``duration_s`` simulated seconds; returns the Recording."""
+    """Run the graph for ``duration_s`` simulated seconds; returns the Recording, whose
+    ``sim_log`` holds sim_node's output (its last line counts the deadline misses)."""
     recording = Recording(probe, recorded)
     procs = start_graph(processes, probe, sim={**SINE, 'duration_s': duration_s},
                         rig={'ppf_controller': ppf or {}})
@@ -23,6 +24,7 @@ def run_lockstep(processes, probe, duration_s, ppf=None, recorded=(topics.TIP_LA
     recording.close()
     for name, proc in procs.items():
         processes.stop(proc)
+    recording.sim_log = processes.log(procs['sim_node'])
     return recording
 
 
@@ -54,7 +56,7 @@ def test_two_lockstep_runs_are_bit_identical(processes, probe_node):
             digest.append([run[stamp] for stamp in common])
     hashes = [analysis.digest(*d) for d in digests]
     print(f'lockstep digest over {len(common)} samples: {hashes[0]}')
-    assert hashes[0] == hashes[1]
+    assert hashes[0] == hashes[1], [run.sim_log for run in runs]
 
 
 def test_gain_retuned_mid_run_without_a_jump_and_bad_values_refused(processes, probe_node):
