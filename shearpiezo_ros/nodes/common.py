@@ -6,6 +6,7 @@ import gc
 import signal
 import sys
 import time
+import zlib
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -119,7 +120,16 @@ class RigNode(Node):
             array.header.stamp = self.get_clock().now().to_msg()
             publisher.publish(array)
 
-        self._diagnostics = self.steady_timer(period_s, publish)
+        # Each node starts at a phase of its own (from its name): composed nodes would
+        # otherwise all build their reports within the same sample period.
+        phase_s = period_s * (zlib.crc32(self.get_name().encode()) % 1000 + 1) / 1001
+
+        def start():
+            starter.cancel()
+            self._diagnostics = self.steady_timer(period_s, publish)
+            publish()
+
+        starter = self.steady_timer(phase_s, start)
 
     def on_shutdown(self):
         """Called once before the node is destroyed; the driver uses it to go to 0 V."""
