@@ -10,7 +10,7 @@ sim_node:
     model_file: beam_model.npz  # in the package's config/ unless an absolute path
     sample_rate_hz: 2000.0
     lockstep: false
-    lockstep_timeout_s: 0.05
+    lockstep_timeout_s: 1.0     # a slow loop is waited for; each timeout is a deadline miss
     duration_s: 0.0             # 0 = run until stopped
     clock_decimation: 10        # /clock every 10 samples; /daq/sample_clock every sample
     disturbance:                # base acceleration z1'', switchable at runtime

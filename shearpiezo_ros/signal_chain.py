@@ -5,9 +5,12 @@ dependency. Default values are those of the rig described in ``RIG.md`` (cRIO-90
 NI 9201 12-bit input and an NI 9264 16-bit output module, a TL074 charge amplifier with
 C_f = 22 nF and R_f = 2 MOhm, a Micro-Epsilon optoNCDT 1900 laser at the tip).
 """
+import itertools
 import math
 
 import numpy as np
+
+from shearpiezo_ros.seeded_noise import SeededNoise
 
 
 def _require_positive_finite(name, value):
@@ -287,7 +290,9 @@ class LaserSensor:
         Gaussian measurement noise, rms [m], >= 0. The default 0.4 um matches the
         resolution order of magnitude; set 0 for a noise-free sensor.
     seed : int, optional
-        Seed of the noise generator, so that runs are reproducible.
+        Seed of the noise. The noise of sample k depends only on the seed and k
+        (:mod:`shearpiezo_ros.seeded_noise`), so a reading is reproducible however many
+        earlier samples the sensor saw.
     range_centre_m : float, optional
         Displacement of the middle of the measuring range from the rest position [m].
     offset_m : float, optional
@@ -311,18 +316,17 @@ class LaserSensor:
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f'seed must be an integer >= 0, got {seed!r}')
         self.seed = int(seed)
-        self._rng = np.random.default_rng(seed)
+        self._noise = SeededNoise(seed)
 
-    def measure(self, displacement_m):
-        """Measure one displacement or an array of them.
-
-        Noise is drawn in input order from one seeded stream, so measuring a signal in
-        chunks gives the same readings as measuring it at once.
+    def measure(self, displacement_m, sample_index):
+        """Measure one displacement, or an array of consecutive samples.
 
         Parameters
         ----------
         displacement_m : float or array_like
             True tip displacement from rest [m].
+        sample_index : int
+            Index k >= 0 of the (first) sample: it selects the noise value.
 
         Returns
         -------
@@ -331,16 +335,16 @@ class LaserSensor:
         in_range : bool or numpy.ndarray of bool
             False where the target is outside the measuring range (or not finite).
         """
-        return _elementwise(self._measure_one, displacement_m)
+        if isinstance(sample_index, bool) or not isinstance(sample_index, (int, np.integer)) \
+                or sample_index < 0:
+            raise ValueError(f'sample_index must be an integer >= 0, got {sample_index!r}')
+        k = itertools.count(int(sample_index))  # consecutive samples from sample_index
+        return _elementwise(lambda z: self._measure_one(z, next(k)), displacement_m)
 
-    def _measure_one(self, z):
+    def _measure_one(self, z, k):
         """(reading, in_range) of one displacement, in plain floats (a node's per-sample path)."""
-        noise = self.noise_rms_m * self._rng.standard_normal()  # drawn even when out of range
         in_range = abs(z - self.range_centre_m) <= self.measuring_range_m / 2  # False for NaN
         if not in_range:
             return math.nan, False
+        noise = self.noise_rms_m * self._noise.at(k)
         return round((z + self.offset_m + noise) / self.resolution_m) * self.resolution_m, True
-
-    def reset(self):
-        """Restart the noise stream from the seed."""
-        self._rng = np.random.default_rng(self.seed)

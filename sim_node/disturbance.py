@@ -12,12 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from shearpiezo_ros.seeded_noise import SeededNoise
+
 MODES = ('off', 'sine', 'chirp', 'noise')
 SWEEPS = ('linear', 'log')
 
-# Noise is drawn in fixed blocks, each from its own stream keyed by (seed, block index):
-# sample k then depends only on the seed and k, not on how the samples were requested.
-_NOISE_BLOCK = 4096
 _VALUE_BLOCK = 256  # samples value() computes at once
 
 
@@ -119,7 +118,7 @@ class BaseDisturbance:
     def __init__(self, sample_rate_hz, spec=None):
         _check_number('sample_rate_hz', sample_rate_hz, minimum=0.0, strict=True)
         self.sample_rate_hz = float(sample_rate_hz)
-        self._noise_cache = (None, None, None)  # (seed, block index, samples)
+        self._noise = SeededNoise(0)
         self.configure(DisturbanceSpec() if spec is None else spec)
 
     @property
@@ -179,19 +178,9 @@ class BaseDisturbance:
 
     def _standard_noise(self, k):
         """Unit-variance white noise at the sample indices ``k``."""
-        out = np.empty(k.shape)
-        for block in np.unique(k // _NOISE_BLOCK):
-            in_block = k // _NOISE_BLOCK == block
-            out[in_block] = self._noise_block(int(block))[k[in_block] % _NOISE_BLOCK]
-        return out
-
-    def _noise_block(self, block):
-        seed = self._spec.seed
-        cached_seed, cached_block, samples = self._noise_cache
-        if (cached_seed, cached_block) != (seed, block):
-            samples = np.random.default_rng([seed, block]).standard_normal(_NOISE_BLOCK)
-            self._noise_cache = (seed, block, samples)
-        return samples
+        if self._noise.seed != self._spec.seed:
+            self._noise = SeededNoise(self._spec.seed)
+        return self._noise.at_indices(k)
 
 
 def _chirp_phase(spec, tau):

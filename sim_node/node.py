@@ -44,7 +44,9 @@ class SimNode(RigNode):
         self.declare_sample_rate()
         self.declare('lockstep', False, 'step when the loop answers (deterministic)',
                      read_only=True)
-        self.declare('lockstep_timeout_s', 0.05, 'wait for an answer before a deadline miss',
+        self.declare('lockstep_timeout_s', 1.0, 'wait for an answer before a deadline miss '
+                     '(long: a loop slowed by load is waited for; a dead one costs this per '
+                     'sample)',
                      bounds=(1e-4, 10.0))
         self.declare('start_delay_s', 0.5, 'wait after the loop is discovered [s]',
                      bounds=(0.0, 60.0))
@@ -76,7 +78,7 @@ class SimNode(RigNode):
             topics.BASE_ACCELERATION, topics.TIP_DISPLACEMENT_TRUE, topics.SENSOR_CHARGE))
         self.applied_sub = self.subscribe_scalar(topics.ACTUATOR_APPLIED, self._on_applied)
         if self.lockstep:
-            self.steady_timer(v['lockstep_timeout_s'] / 4, self._lockstep_watch)
+            self.steady_timer(min(v['lockstep_timeout_s'] / 4, 0.05), self._lockstep_watch)
         else:
             self.steady_timer(1.0 / v['sample_rate_hz'], self._realtime_tick)
         self.publish_diagnostics_every(1.0, self._status)

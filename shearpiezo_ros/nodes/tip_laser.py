@@ -14,6 +14,7 @@ class TipLaser(RigNode):
     def __init__(self, **kwargs):
         super().__init__('tip_laser', **kwargs)
         self.declare_backend()
+        self.declare_sample_rate()
         self.declare('measuring_range_m', 10e-3, 'full measuring range [m]', read_only=True,
                      bounds=(1e-6, 1.0))
         self.declare('resolution_m', 0.4e-6, 'output resolution [m]', read_only=True,
@@ -26,6 +27,7 @@ class TipLaser(RigNode):
         hardware.check_backend(v['backend'])
         self.laser = LaserSensor(v['measuring_range_m'], v['resolution_m'], v['noise_rms_m'],
                                  v['seed'])
+        self.period_ns = round(1e9 / v['sample_rate_hz'])
         self.rate = RateMeter()
         self.out_of_range = 0
         self.reading_pub = self.scalar_publisher(topics.TIP_LASER)
@@ -37,7 +39,8 @@ class TipLaser(RigNode):
         """Every parameter here is read-only: rclpy refuses changes before this is asked."""
 
     def _on_tip(self, stamp_ns, displacement_m, _):
-        value, in_range = self.laser.measure(displacement_m)
+        # the sample's own noise value, whatever messages came before
+        value, in_range = self.laser.measure(displacement_m, round(stamp_ns / self.period_ns))
         self.out_of_range += not in_range
         self.rate.tick()
         self.reading_pub.publish(value, stamp_ns, flag=not in_range)

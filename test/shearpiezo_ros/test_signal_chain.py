@@ -183,7 +183,7 @@ def test_adc_counts_clipped_and_invalid_samples():
 @given(z=st.floats(-20e-3, 20e-3), centre=st.floats(-4e-3, 4e-3))
 def test_laser_reports_out_of_range_and_quantises_in_range(z, centre):
     laser = LaserSensor(noise_rms_m=0.0, range_centre_m=centre)
-    value, in_range = laser.measure(z)
+    value, in_range = laser.measure(z, 0)
     assert in_range == (abs(z - centre) <= laser.measuring_range_m / 2)
     if in_range:
         assert abs(value - z) <= laser.resolution_m / 2 * (1 + 1e-9)
@@ -196,30 +196,37 @@ def test_laser_reports_out_of_range_and_quantises_in_range(z, centre):
 def test_laser_non_finite_target_is_out_of_range():
     laser = LaserSensor()
     for z in (math.nan, math.inf, -math.inf):
-        value, in_range = laser.measure(z)
+        value, in_range = laser.measure(z, 3)
         assert math.isnan(value) and in_range is False
 
 
-def test_laser_noise_is_seeded_chunk_independent_and_has_the_given_rms():
+def test_laser_noise_belongs_to_the_sample_index_and_has_the_given_rms():
     z = np.zeros(20_000)
-    whole, _ = LaserSensor(noise_rms_m=2e-6, seed=5).measure(z)
+    whole, _ = LaserSensor(noise_rms_m=2e-6, seed=5).measure(z, 0)
+    # a sensor that sees samples in chunks, or only from sample 9000 on, reads the same
     chunked_sensor = LaserSensor(noise_rms_m=2e-6, seed=5)
-    chunked = np.concatenate([chunked_sensor.measure(z[:7])[0],
-                              [chunked_sensor.measure(0.0)[0]],
-                              chunked_sensor.measure(z[8:])[0]])
+    chunked = np.concatenate([chunked_sensor.measure(z[:7], 0)[0],
+                              [chunked_sensor.measure(0.0, 7)[0]],
+                              chunked_sensor.measure(z[8:], 8)[0]])
     assert np.array_equal(whole, chunked)
-    other_seed, _ = LaserSensor(noise_rms_m=2e-6, seed=6).measure(z)
+    late, _ = LaserSensor(noise_rms_m=2e-6, seed=5).measure(z[9000:], 9000)
+    assert np.array_equal(late, whole[9000:])
+    other_seed, _ = LaserSensor(noise_rms_m=2e-6, seed=6).measure(z, 0)
     assert not np.array_equal(whole, other_seed)
     # Sample std of n Gaussian draws has a relative standard error of 1/sqrt(2n); allow
     # five of them plus the rounding to the 0.4 um grid (variance res^2 / 12).
     expected = math.sqrt(2e-6 ** 2 + 0.4e-6 ** 2 / 12)
     assert abs(np.std(whole) - expected) < 5 * expected / math.sqrt(2 * z.size)
-    chunked_sensor.reset()
-    assert np.array_equal(chunked_sensor.measure(z)[0], whole)
+
+
+@pytest.mark.parametrize('bad', [-1, 1.5, True, None])
+def test_laser_sample_index_must_be_a_natural_number(bad):
+    with pytest.raises(ValueError, match='sample_index'):
+        LaserSensor().measure(0.0, bad)
 
 
 def test_laser_offset_shifts_the_reading():
-    value, in_range = LaserSensor(noise_rms_m=0.0, offset_m=10e-6).measure(1e-3)
+    value, in_range = LaserSensor(noise_rms_m=0.0, offset_m=10e-6).measure(1e-3, 0)
     assert in_range and value == pytest.approx(1e-3 + 10e-6, abs=0.2e-6)
 
 

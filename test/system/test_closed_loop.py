@@ -56,7 +56,8 @@ def test_two_lockstep_runs_are_bit_identical(processes, probe_node):
             digest.append([run[stamp] for stamp in common])
     hashes = [analysis.digest(*d) for d in digests]
     print(f'lockstep digest over {len(common)} samples: {hashes[0]}')
-    assert hashes[0] == hashes[1], [run.sim_log for run in runs]
+    differing = [t.name for t, a, b in zip(recorded, *digests) if a != b]
+    assert hashes[0] == hashes[1], (differing, [run.sim_log for run in runs])
 
 
 def test_gain_retuned_mid_run_without_a_jump_and_bad_values_refused(processes, probe_node):
