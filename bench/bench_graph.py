@@ -30,22 +30,14 @@ def lockstep_steps_per_s(composed, duration_s=10.0):
 
 
 def realtime_composed(duration_s=30.0):
-    import rclpy
-    from rclpy.parameter import Parameter
-    from rclpy.signals import SignalHandlerOptions
-
     from shearpiezo_ros import paths
     from shearpiezo_ros.nodes import common, graph_nodes
 
-    rclpy.init(args=['--ros-args', '--params-file', str(paths.config_path('sim_rig.yaml'))],
-               signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        nodes = graph_nodes.build_all([Parameter('duration_s', value=duration_s)])
+    with graph_nodes.composed(paths.config_path('sim_rig.yaml'),
+                              {'duration_s': duration_s}) as nodes:
         common.spin_nodes(nodes, 'events')
         sim = nodes[-1]
         return sim.rig.k, sim.deadline_misses, [sim.latency.percentile(q) for q in (50, 99)]
-    finally:
-        rclpy.try_shutdown()
 
 
 def machine_spread(samples=60000, work=2500):

@@ -63,8 +63,9 @@ ACTUATOR_APPLIED = Topic('/actuator/applied_voltage', Vector3Stamped, CONTROL_QO
 DIAGNOSTICS = Topic('/diagnostics', DiagnosticArray, STATUS_QOS, '-',
                     'rate, deadline misses, saturation, clipping, watchdog, per node')
 
-ALL_TOPICS = (CLOCK, SAMPLE_CLOCK, BASE_ACCELERATION, SENSOR_CHARGE, TIP_DISPLACEMENT_TRUE, SENSOR_VOLTAGE,
-              TIP_LASER, ACTUATOR_COMMAND, CONTROLLER_STATE, ACTUATOR_APPLIED, DIAGNOSTICS)
+ALL_TOPICS = (CLOCK, SAMPLE_CLOCK, BASE_ACCELERATION, SENSOR_CHARGE, TIP_DISPLACEMENT_TRUE,
+              SENSOR_VOLTAGE, TIP_LASER, ACTUATOR_COMMAND, CONTROLLER_STATE, ACTUATOR_APPLIED,
+              DIAGNOSTICS)
 
 
 @dataclass(frozen=True)
@@ -101,7 +102,7 @@ def scalar_callback(callback):
 def clock_callback(callback):
     """Adapt ``callback(stamp_ns)`` to a raw /clock subscription's serialized bytes."""
     return _decoding(lambda data: (cdr.unpack_clock(data),), Clock,
-                     lambda m: (m.clock.sec * 1_000_000_000 + m.clock.nanosec,), callback)
+                     lambda m: (time_ns(m.clock),), callback)
 
 
 def _decoding(unpack, msg_type, fields_of, callback):
@@ -116,4 +117,9 @@ def _decoding(unpack, msg_type, fields_of, callback):
 
 def stamp_ns(msg):
     """The message stamp in integer nanoseconds (sample identity in lockstep)."""
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+    return time_ns(msg.header.stamp)
+
+
+def time_ns(time_msg):
+    """A builtin_interfaces/Time in integer nanoseconds."""
+    return time_msg.sec * 1_000_000_000 + time_msg.nanosec

@@ -118,7 +118,6 @@ class BaseDisturbance:
     def __init__(self, sample_rate_hz, spec=None):
         _check_number('sample_rate_hz', sample_rate_hz, minimum=0.0, strict=True)
         self.sample_rate_hz = float(sample_rate_hz)
-        self._noise = SeededNoise(0)
         self.configure(DisturbanceSpec() if spec is None else spec)
 
     @property
@@ -140,6 +139,7 @@ class BaseDisturbance:
         if not isinstance(spec, DisturbanceSpec):
             spec = DisturbanceSpec.from_dict(spec)
         self._spec = spec
+        self._noise = SeededNoise(spec.seed)
         self._value_cache = (0, [])  # (first sample, values) of the block value() serves
 
     def value(self, k):
@@ -178,8 +178,6 @@ class BaseDisturbance:
 
     def _standard_noise(self, k):
         """Unit-variance white noise at the sample indices ``k``."""
-        if self._noise.seed != self._spec.seed:
-            self._noise = SeededNoise(self._spec.seed)
         return self._noise.at_indices(k)
 
 

@@ -32,8 +32,8 @@ DISTURBANCE_HELP = {
 
 
 # Topics of the loop that need a publisher and a subscriber before the first sample
-LOOP_TOPICS = (topics.SAMPLE_CLOCK, topics.SENSOR_CHARGE, topics.TIP_DISPLACEMENT_TRUE, topics.SENSOR_VOLTAGE,
-               topics.ACTUATOR_COMMAND, topics.ACTUATOR_APPLIED)
+LOOP_TOPICS = (topics.SAMPLE_CLOCK, topics.SENSOR_CHARGE, topics.TIP_DISPLACEMENT_TRUE,
+               topics.SENSOR_VOLTAGE, topics.ACTUATOR_COMMAND, topics.ACTUATOR_APPLIED)
 
 
 class SimNode(RigNode):
@@ -100,8 +100,8 @@ class SimNode(RigNode):
     def _graph_ready(self):
         """Every link of the loop discovered, then ``start_delay_s`` for the matching.
 
-        A sample lost to a late match would be a deadline miss and would shift the laser's
-        noise stream, so lockstep runs start only once the whole chain is there.
+        A sample lost to a late match would be a deadline miss, so lockstep runs start
+        only once the whole chain is there.
         """
         complete = all(self.count_publishers(t.name) and self.count_subscribers(t.name)
                        for t in LOOP_TOPICS)

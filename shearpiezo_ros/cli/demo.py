@@ -28,20 +28,15 @@ def run(args):
 
 def closed_loop_amplitudes(duration_s, gain):
     """Steady tip amplitude [m] before and after PPF is switched on at duration_s / 2."""
-    import rclpy
     from rclpy.parameter import Parameter
-    from rclpy.signals import SignalHandlerOptions
 
     from shearpiezo_ros import analysis, topics
     from shearpiezo_ros.nodes import common, graph_nodes
     from shearpiezo_ros.nodes.recorder import ScalarRecorder
 
-    rclpy.init(args=['--ros-args', '--params-file', str(paths.config_path('sim_rig.yaml'))],
-               signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        overrides = {'lockstep': True, 'duration_s': duration_s, 'disturbance.mode': 'sine',
-                     'disturbance.amplitude_m_per_s2': 1.0}
-        nodes = graph_nodes.build_all([Parameter(k, value=v) for k, v in overrides.items()])
+    overrides = {'lockstep': True, 'duration_s': duration_s, 'disturbance.mode': 'sine',
+                 'disturbance.amplitude_m_per_s2': 1.0}
+    with graph_nodes.composed(paths.config_path('sim_rig.yaml'), overrides) as nodes:
         ppf = nodes[1]
         ppf.set_parameters([Parameter('gain', value=gain)])
         recorder = ScalarRecorder([topics.TIP_LASER])
@@ -55,8 +50,6 @@ def closed_loop_amplitudes(duration_s, gain):
                                      switch_on, topics.SENSOR_CHARGE.qos)
         common.spin_nodes([*nodes, recorder], 'events')
         t, z = recorder.arrays(topics.TIP_LASER)
-    finally:
-        rclpy.try_shutdown()
     settle = min(1.0, half / 2)
     return (analysis.steady_amplitude(t, z, half - settle, half),
             analysis.steady_amplitude(t, z, duration_s - settle, duration_s))

@@ -95,17 +95,7 @@ def stop_process(proc, timeout_s=5.0):
 
 
 def run_composed(config, overrides):
-    import rclpy
-    from rclpy.parameter import Parameter
-    from rclpy.signals import SignalHandlerOptions
-
     from shearpiezo_ros.nodes import common, graph_nodes
-    rclpy.init(args=['--ros-args', '--params-file', config],
-               signal_handler_options=SignalHandlerOptions.NO)
-    try:  # constructor overrides win over every params file entry
-        nodes = graph_nodes.build_all(
-            sim_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
+    with graph_nodes.composed(config, overrides) as nodes:
         common.spin_nodes(nodes, nodes[0].get_parameter('executor').value)
-    finally:
-        rclpy.try_shutdown()
     return 0

@@ -36,7 +36,6 @@ class RigNode(Node):
     def __init__(self, name, **kwargs):
         super().__init__(name, **kwargs)
         self._declared = []
-        self._diagnostics = None
         self.finished = Future()  # done when the node's run is over (sim_node's duration)
         self.declare_parameter('executor', 'events', ParameterDescriptor(
             description="'events' (rclpy.experimental.EventsExecutor) or 'single'",
@@ -126,7 +125,7 @@ class RigNode(Node):
 
         def start():
             starter.cancel()
-            self._diagnostics = self.steady_timer(period_s, publish)
+            self.steady_timer(period_s, publish)
             publish()
 
         starter = self.steady_timer(phase_s, start)

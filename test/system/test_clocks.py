@@ -14,8 +14,8 @@ ALL_TICKS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
 def test_sample_clock_every_sample_and_ros_clock_every_decimation(processes, probe_node):
     stamps = {topics.CLOCK.name: [], topics.SAMPLE_CLOCK.name: []}
     subs = [probe_node.create_subscription(
-        t.type, t.name, lambda m, rows=stamps[t.name]: rows.append(
-            m.clock.sec * 10**9 + m.clock.nanosec), ALL_TICKS)
+        t.type, t.name, lambda m, rows=stamps[t.name]: rows.append(topics.time_ns(m.clock)),
+        ALL_TICKS)
         for t in (topics.CLOCK, topics.SAMPLE_CLOCK)]
     # start_delay_s: time for the probe's readers, which sim_node does not wait for, to match
     procs = start_graph(processes, probe_node, sim={

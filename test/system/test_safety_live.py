@@ -23,8 +23,8 @@ def test_killing_the_controller_ramps_the_actuator_to_zero(processes, probe_node
     # The probe may lag the graph: let the commands the controller sent before it died
     # arrive (no new ones can come), so the last one is really the last.
     counts = []
-    wait_until(lambda: counts.append(len(commands)) or counts[-6:] == [len(commands)] * 6
-               and len(counts) >= 6, 30, interval=0.05, what='the last commands at the probe')
+    wait_until(lambda: counts.append(len(commands)) or counts[-6:] == [counts[-1]] * 6, 30,
+               interval=0.05, what='the last commands at the probe')
     last_command = max(stamp for stamp, _ in commands)
     wait_until(lambda: max(applied)[0] > last_command + 3 * WATCHDOG_PERIODS * PERIOD_NS, 60,
                what='samples after the kill')
