@@ -5,6 +5,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from harness.graph import start_graph
 from harness.processes import wait_until
 from shearpiezo_ros import topics
+from shearpiezo_ros.param_client import ParameterClient
 
 # Deep enough that the probe, spinning in the test process, never drops a tick when it
 # falls behind sim_node in lockstep.
@@ -17,9 +18,14 @@ def test_sample_clock_every_sample_and_ros_clock_every_decimation(processes, pro
         t.type, t.name, lambda m, rows=stamps[t.name]: rows.append(topics.time_ns(m.clock)),
         ALL_TICKS)
         for t in (topics.CLOCK, topics.SAMPLE_CLOCK)]
-    # start_delay_s: time for the probe's readers, which sim_node does not wait for, to match
+    # sim_node waits for the loop, not for the probe: hold its start until the probe's
+    # readers have matched (discovery can take seconds on a loaded machine), then release
     procs = start_graph(processes, probe_node, sim={
-        'lockstep': True, 'duration_s': 0.25, 'clock_decimation': 4, 'start_delay_s': 2.0})
+        'lockstep': True, 'duration_s': 0.25, 'clock_decimation': 4, 'start_delay_s': 60.0})
+    wait_until(lambda: all(sub.get_publisher_count() for sub in subs), 30.0,
+               what='the probe matched to both clocks')
+    with ParameterClient('sim_node', node=probe_node) as client:
+        assert client.set('start_delay_s', '0.5') == (True, '')
     procs['sim_node'].wait(timeout=60)
     assert procs['sim_node'].returncode == 0, processes.log(procs['sim_node'])
     period_ns = 500_000
