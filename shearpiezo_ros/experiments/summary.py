@@ -1,0 +1,104 @@
+"""The experiments' JSON summaries: documented keys, SI units, written atomically.
+
+Every figure an experiment reports is one of :data:`KEYS` (unit in the description); the
+settings it ran with go under ``settings``. Figures are numbers, null (not measured), or
+for tables lists of objects with the same keys. Non-finite numbers are written as strings
+('inf', '-inf', 'nan') so that the file stays strict JSON.
+"""
+import json
+import math
+
+import numpy as np
+
+from sim_node.model import atomic
+
+KEYS = {
+    'f1_hz': 'first natural frequency [Hz]',
+    'zeta1': 'damping ratio of mode 1 [-]',
+    'h0_v_per_v': 'low-frequency gain H0 of H22 = V_s/V_a [V/V]',
+    'mode1_share_of_h0': 'fraction of H0 carried by mode 1 [-]',
+    'peak_reduction_db': 'reduction of the z2/z1\'\' resonance peak around f1 [dB] (> 0: less)',
+    'lf_gain_change_db_15hz': 'change of |z2/z1\'\'| at 15 Hz [dB] (> 0: a rise)',
+    'sensor_peak_reduction_db': 'reduction of the V_s/V_a peak around f1 [dB]',
+    'sensor_lf_gain_change_db_15hz': 'change of |V_s/V_a| at 15 Hz [dB]',
+    'gain_margin_db': 'gain margin of the positive-feedback loop H22 K [dB]',
+    'phase_margin_deg': 'phase margin of the loop H22 K [deg]',
+    'modulus_margin': 'min |1 - H22 K| [-]',
+    'tip_amplitude_off_m': 'steady tip amplitude without PPF [m]',
+    'tip_amplitude_on_m': 'steady tip amplitude with PPF [m]',
+    'settling_time_s': 'time for the tip to stay within the settling bound [s]',
+    'settling_bound_m': 'settling bound on |z2| [m]',
+    'peak_command_v': 'largest |PPF command| [V]',
+    'steady_command_v': 'amplitude of the PPF command in steady state [V]',
+    'settling_time_off_s': 'settling time without PPF [s]',
+    'settling_time_on_s': 'settling time with PPF [s]',
+    'saturating': 'figures with the 200 V voltage limit (these keys)',
+    'peak_applied_v': 'largest |applied actuator voltage| [V]',
+    'saturated_fraction': 'fraction of samples at the voltage limit [-]',
+    'linear_limit_m_per_s2': 'base amplitude up to which the PPF command stays under the '
+                             'limit [m/s^2]',
+    'disturbance_amplitude_m_per_s2': 'base acceleration amplitude [m/s^2]',
+    'sweep_stop_hz': 'highest frequency of the identification sweep [Hz]',
+    'gain': 'PPF gain g [-]',
+    'filter_damping': 'PPF filter damping zeta_f [-]',
+    'filter_frequency_hz': 'PPF filter frequency f_f [Hz]',
+    'rows': 'a table: a list of objects with these keys',
+    'predicted': 'figures predicted from the model or the identified FRFs (these keys)',
+    'measured': 'figures measured on the graph (these keys)',
+    'paper': 'figures of the paper\'s setting g = 0.3, zeta_f = 0.3, f_f = f1 (these keys)',
+    'tuned': 'figures of the tuner\'s setting (these keys)',
+}
+
+
+def _clean(value):
+    if isinstance(value, dict):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_clean(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    return value
+
+
+def _check_figures(figures, where):
+    for key, value in figures.items():
+        if key not in KEYS:
+            raise ValueError(f'{where}: undocumented summary key {key!r}')
+        if isinstance(value, list):
+            for row in value:
+                _check_figures(row, f'{where}.{key}')
+        elif isinstance(value, dict):
+            _check_figures(value, f'{where}.{key}')
+
+
+def make(experiment, settings, figures, notes=()):
+    """A summary as a JSON-ready dict.
+
+    Parameters
+    ----------
+    experiment : str
+        'identify', 'gains', 'time-response', 'tune'.
+    settings : dict
+        What the experiment ran with (SI units in the names), free-form.
+    figures : dict
+        Keys of :data:`KEYS` only, at every level (a dict value holds KEYS, a list value
+        rows of KEYS).
+    notes : sequence of str
+        Lines a reader must see (e.g. 'the amplifier saturates').
+
+    Raises
+    ------
+    ValueError
+        On a key that is not documented in :data:`KEYS`.
+    """
+    _check_figures(figures, experiment)
+    return _clean({'experiment': experiment, 'settings': settings, **figures,
+                   'notes': list(notes)})
+
+
+def write(path, summary):
+    """Write ``summary`` to ``path`` as indented JSON, atomically (all or nothing)."""
+    text = json.dumps(summary, indent=2, sort_keys=True, allow_nan=False) + '\n'
+    atomic.write_atomic(path, lambda fh: fh.write(text), binary=False)

@@ -1,0 +1,79 @@
+"""Figures of a time response: steady amplitudes, settling, voltage and saturation.
+
+The steady amplitude is :func:`shearpiezo_ros.analysis.steady_amplitude` (sqrt 2 x rms).
+"""
+import math
+
+import numpy as np
+
+from shearpiezo_ros.analysis import steady_amplitude
+
+__all__ = ['steady_amplitude', 'settling_time', 'saturated_fraction', 'peak_abs',
+           'linear_limit_amplitude']
+
+
+def _pair(time_s, signal):
+    t = np.asarray(time_s, dtype=float)
+    x = np.asarray(signal, dtype=float)
+    if t.shape != x.shape or t.ndim != 1:
+        raise ValueError(f'time and signal must be 1-D of one length, got {t.shape}, {x.shape}')
+    return t, x
+
+
+def settling_time(time_s, signal, event_s, bound):
+    """Time after ``event_s`` until |signal| stays within ``bound`` for good [s].
+
+    Parameters
+    ----------
+    time_s, signal : array_like, shape (n,)
+        Samples [s] and values (e.g. tip displacement [m]); NaN samples are left out.
+    event_s : float
+        When the disturbance stopped [s].
+    bound : float
+        Settling bound (same unit as signal), > 0.
+
+    Returns
+    -------
+    float
+        t_in - event_s with t_in the sample after the last one (at or after event_s)
+        with |signal| > bound; 0 if none is outside; inf if the last sample is outside.
+    """
+    if not bound > 0:
+        raise ValueError(f'settling bound must be > 0, got {bound!r}')
+    t, x = _pair(time_s, signal)
+    after = (t >= event_s) & np.isfinite(x)
+    if not after.any():
+        raise ValueError(f'no samples after {event_s} s')
+    t, x = t[after], x[after]
+    outside = np.flatnonzero(np.abs(x) > bound)
+    if outside.size == 0:
+        return 0.0
+    if outside[-1] == x.size - 1:
+        return math.inf
+    # The signal crosses into the bound between the last sample outside and the next one.
+    return float(t[outside[-1] + 1] - event_s)
+
+
+def saturated_fraction(voltage_v, limit_v):
+    """Fraction of samples at the limit, |V| >= limit_v (to a relative 1e-9)."""
+    v = np.abs(np.asarray(voltage_v, dtype=float))
+    if v.size == 0:
+        raise ValueError('no voltage samples')
+    return float(np.mean(v >= limit_v * (1 - 1e-9)))
+
+
+def peak_abs(values):
+    """max |values| (NaN left out)."""
+    return float(np.nanmax(np.abs(np.asarray(values, dtype=float))))
+
+
+def linear_limit_amplitude(amplitude, peak_linear_command_v, limit_v=200.0):
+    """The disturbance amplitude up to which the loop stays linear.
+
+    The loop is linear until the command reaches the limit, and a linear command scales
+    with the disturbance, so the limit is ``amplitude * limit_v / peak_linear_command_v``
+    (unit of ``amplitude``); inf when no command is asked for.
+    """
+    if peak_linear_command_v == 0:
+        return math.inf
+    return float(amplitude * limit_v / abs(peak_linear_command_v))
