@@ -20,7 +20,7 @@ def _pair(time_s, signal):
     return t, x
 
 
-def settling_time(time_s, signal, event_s, bound):
+def settling_time(time_s, signal, event_s, bound, hold_s=0.1):
     """Time after ``event_s`` until |signal| stays within ``bound`` for good [s].
 
     Parameters
@@ -31,12 +31,16 @@ def settling_time(time_s, signal, event_s, bound):
         When the disturbance stopped [s].
     bound : float
         Settling bound (same unit as signal), > 0.
+    hold_s : float
+        The record must stay within the bound this long after settling [s] (0.1 s: three
+        periods of f1), or the signal has not settled in the record (a sine passing through
+        zero at the end is inside the bound without having settled).
 
     Returns
     -------
     float
         t_in - event_s with t_in the sample after the last one (at or after event_s)
-        with |signal| > bound; 0 if none is outside; inf if the last sample is outside.
+        with |signal| > bound; 0 if none is outside; inf if fewer than ``hold_s`` follow.
     """
     if not bound > 0:
         raise ValueError(f'settling bound must be > 0, got {bound!r}')
@@ -48,7 +52,7 @@ def settling_time(time_s, signal, event_s, bound):
     outside = np.flatnonzero(np.abs(x) > bound)
     if outside.size == 0:
         return 0.0
-    if outside[-1] == x.size - 1:
+    if outside[-1] == x.size - 1 or t[-1] - t[outside[-1] + 1] < hold_s:
         return math.inf
     # The signal crosses into the bound between the last sample outside and the next one.
     return float(t[outside[-1] + 1] - event_s)
