@@ -15,7 +15,8 @@ NODES = {
 setup(
     name=PACKAGE,
     version='0.1.0',
-    packages=[PACKAGE, f'{PACKAGE}.nodes', f'{PACKAGE}.cli', 'sim_node', 'sim_node.model'],
+    packages=[PACKAGE, f'{PACKAGE}.nodes', f'{PACKAGE}.cli', f'{PACKAGE}.experiments',
+              'sim_node', 'sim_node.model'],
     data_files=[
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml']),

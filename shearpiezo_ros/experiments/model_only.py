@@ -14,19 +14,17 @@ from types import SimpleNamespace
 import numpy as np
 
 from shearpiezo_ros import model_defaults
-from shearpiezo_ros.experiments import closed_loop, modal, time_response
+from shearpiezo_ros.experiments import closed_loop, time_response
+from shearpiezo_ros.experiments import identify as identification
+from shearpiezo_ros.experiments.identify import PAPER_GAIN, paper_setting
 from shearpiezo_ros.experiments.frf import PlantFrf
-from shearpiezo_ros.ppf import PPFController, PPFParameters
+from shearpiezo_ros.ppf import PPFController
 from shearpiezo_ros.signal_chain import ChargeAmplifier
 
 DEFAULT_GAINS = (0.0, 0.1, 0.2, 0.3, 0.5)
 RIG_ZETA1 = 0.11        # half-power damping measured on the rig
 LOW_ZETA1 = 0.01        # the paper's lowered structural damping
-PAPER_GAIN = 0.3
-PAPER_FILTER_DAMPING = 0.3
 VOLTAGE_LIMIT_V = 200.0
-# Settling bound as a fraction of the steady tip amplitude without PPF.
-SETTLING_FRACTION = 0.05
 
 
 def load(model_file='beam_model.npz', zeta1=None):
@@ -62,33 +60,14 @@ def plant_frf(model, frequencies_hz=None):
 def identify(plant, corner_frequency_hz, f1_guess_hz=None):
     """f1, zeta1 and H0 from a plant FRF (identified or the model's) and the paper's setting.
 
-    f1 and zeta1 come from the modal fit of H12 around the mode (started from the
-    half-power reading, which is also returned); H0 from the plateau of H22.
-
-    Returns
-    -------
-    dict
-        'f1_hz', 'zeta1', 'zeta1_half_power', 'h0_v_per_v', 'mode1_share_of_h0', and
-        'proposed' (the paper's PPF setting on these figures, a PPFParameters).
+    As :func:`shearpiezo_ros.experiments.identify.figures` on H12 and H22; without a guess,
+    f1 is looked for at the lowest clear peak of the tip response H11 above the corner.
     """
     f = plant.frequencies_hz
-    if f1_guess_hz is None:  # the lowest clear peak of the tip response above the corner
+    if f1_guess_hz is None:
         f1_guess_hz = float(f[np.argmax(np.where(f > 2 * corner_frequency_hz,
                                                  np.abs(plant.h11), 0.0))])
-    lo, hi = closed_loop.PEAK_BAND
-    hp = modal.half_power(f, np.abs(plant.h12), (lo * f1_guess_hz, hi * f1_guess_hz))
-    fit = modal.modal_fit(f, plant.h12, hp['natural_frequency_hz'], hp['zeta'])
-    h0 = modal.h0_from_plateau(f, plant.h22, fit['natural_frequency_hz'], fit['zeta'],
-                               corner_frequency_hz)
-    return {'f1_hz': fit['natural_frequency_hz'], 'zeta1': fit['zeta'],
-            'zeta1_half_power': hp['zeta'], 'h0_v_per_v': h0['h0_v_per_v'],
-            'mode1_share_of_h0': h0['mode1_share_of_h0'],
-            'proposed': paper_setting(fit['natural_frequency_hz'], h0['h0_v_per_v'])}
-
-
-def paper_setting(f1_hz, h0, gain=PAPER_GAIN):
-    """The paper's hand setting: zeta_f = 0.3, f_f = f1."""
-    return PPFParameters(gain=gain, damping=PAPER_FILTER_DAMPING, frequency_hz=f1_hz, h0=h0)
+    return identification.figures(f, plant.h12, plant.h22, corner_frequency_hz, f1_guess_hz)
 
 
 def gains_table(model, gains=DEFAULT_GAINS):
@@ -147,15 +126,6 @@ def _sine(model, amplitude, stop_s=math.inf):
                            frequency_hz=float(model.frequencies_hz[0]), stop_s=stop_s)
 
 
-def _voltage_figures(runs, limit_v):
-    command = np.concatenate([r['command_v'] for r in runs])
-    applied = np.concatenate([r['applied_v'] for r in runs])
-    return {'peak_command_v': time_response.peak_abs(command),
-            'peak_applied_v': time_response.peak_abs(applied),
-            'saturated_fraction': time_response.saturated_fraction(applied, limit_v)
-            if math.isfinite(limit_v) else 0.0}
-
-
 def time_response_figures(model, gain=PAPER_GAIN, amplitude=1.0, sample_rate_hz=2000.0,
                           event_s=6.0, duration_s=12.0, limit_v=VOLTAGE_LIMIT_V):
     """The time-response experiment on the model, linear and with the voltage limit.
@@ -163,7 +133,7 @@ def time_response_figures(model, gain=PAPER_GAIN, amplitude=1.0, sample_rate_hz=
     Run 1: base sine of ``amplitude`` [m/s^2] at f1, PPF on at ``event_s``: steady tip
     amplitude in the last second before and at the end. Runs 2 and 3: the sine stops at
     ``event_s``, PPF off and on throughout: settling time to SETTLING_FRACTION x the
-    amplitude without PPF.
+    amplitude without PPF (:func:`time_response.figures`).
 
     Returns
     -------
@@ -180,25 +150,10 @@ def time_response_figures(model, gain=PAPER_GAIN, amplitude=1.0, sample_rate_hz=
     out = {'f1_hz': f1, 'zeta1': float(model.damping_ratios[0]), 'gain': float(gain),
            'disturbance_amplitude_m_per_s2': float(amplitude)}
     for name, limit in (('predicted', math.inf), ('saturating', limit_v)):
-        switch = simulate(model, params, sample_rate_hz, _sine(model, amplitude), event_s,
-                          duration_s, limit)
-        t, z = switch['time_s'], switch['tip_m']
-        off = time_response.steady_amplitude(t, z, event_s - 1.0, event_s)
-        on = time_response.steady_amplitude(t, z, duration_s - 1.0, duration_s)
-        bound = SETTLING_FRACTION * off
-        settle = {}
-        for label, enable in (('off', math.inf), ('on', 0.0)):
-            run = simulate(model, params, sample_rate_hz, _sine(model, amplitude, event_s),
-                           enable, duration_s, limit)
-            settle[label] = run
-        steady_v = time_response.steady_amplitude(t, switch['command_v'], duration_s - 1.0,
-                                                  duration_s)
-        out[name] = {'tip_amplitude_off_m': off, 'tip_amplitude_on_m': on,
-                     'steady_command_v': steady_v,
-                     'settling_bound_m': bound,
-                     **{f'settling_time_{label}_s': time_response.settling_time(
-                         r['time_s'], r['tip_m'], event_s, bound) for label, r in settle.items()},
-                     **_voltage_figures([switch, settle['on']], limit)}
+        runs = [simulate(model, params, sample_rate_hz, _sine(model, amplitude, stop),
+                         enable, duration_s, limit)
+                for stop, enable in ((math.inf, event_s), (event_s, math.inf), (event_s, 0.0))]
+        out[name] = time_response.figures(*runs, event_s, duration_s, limit)
     out['linear_limit_m_per_s2'] = time_response.linear_limit_amplitude(
         amplitude, out['predicted']['peak_command_v'], limit_v)
     return out

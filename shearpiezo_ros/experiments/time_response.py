@@ -9,7 +9,10 @@ import numpy as np
 from shearpiezo_ros.analysis import steady_amplitude
 
 __all__ = ['steady_amplitude', 'settling_time', 'saturated_fraction', 'peak_abs',
-           'linear_limit_amplitude']
+           'linear_limit_amplitude', 'figures']
+
+# Settling bound as a fraction of the steady tip amplitude without PPF.
+SETTLING_FRACTION = 0.05
 
 
 def _pair(time_s, signal):
@@ -81,3 +84,46 @@ def linear_limit_amplitude(amplitude, peak_linear_command_v, limit_v=200.0):
     if peak_linear_command_v == 0:
         return math.inf
     return float(amplitude * limit_v / abs(peak_linear_command_v))
+
+
+def figures(switch, settle_off, settle_on, event_s, duration_s, limit_v):
+    """The time-response experiment's figures from its three runs.
+
+    Parameters
+    ----------
+    switch : dict of ndarray
+        Base sine throughout, PPF on from ``event_s``: 'time_s', 'tip_m', 'command_v',
+        'applied_v' (NaN tip samples are left out).
+    settle_off, settle_on : dict of ndarray
+        The sine stops at ``event_s``; PPF off, and on throughout.
+    event_s, duration_s : float
+        The switching time and the run length [s] (steady amplitudes over the last second
+        before each).
+    limit_v : float
+        The voltage limit [V] (inf: a linear loop, no sample counts as saturated).
+
+    Returns
+    -------
+    dict
+        'tip_amplitude_off_m', 'tip_amplitude_on_m', 'steady_command_v',
+        'settling_bound_m' (SETTLING_FRACTION x the amplitude off), 'settling_time_off_s',
+        'settling_time_on_s', 'peak_command_v', 'peak_applied_v', 'saturated_fraction'
+        (over the switch and settle_on runs, where PPF acts).
+    """
+    t, z = switch['time_s'], switch['tip_m']
+    off = steady_amplitude(t, z, event_s - 1.0, event_s)
+    bound = SETTLING_FRACTION * off
+    command = np.concatenate([switch['command_v'], settle_on['command_v']])
+    applied = np.concatenate([switch['applied_v'], settle_on['applied_v']])
+    return {'tip_amplitude_off_m': off,
+            'tip_amplitude_on_m': steady_amplitude(t, z, duration_s - 1.0, duration_s),
+            'steady_command_v': steady_amplitude(t, switch['command_v'], duration_s - 1.0,
+                                                 duration_s),
+            'settling_bound_m': bound,
+            'settling_time_off_s': settling_time(settle_off['time_s'], settle_off['tip_m'],
+                                                 event_s, bound),
+            'settling_time_on_s': settling_time(settle_on['time_s'], settle_on['tip_m'],
+                                                event_s, bound),
+            'peak_command_v': peak_abs(command), 'peak_applied_v': peak_abs(applied),
+            'saturated_fraction': saturated_fraction(applied, limit_v)
+            if math.isfinite(limit_v) else 0.0}

@@ -21,13 +21,21 @@ def build_all(sim_overrides=(), **node_options):
 
 
 @contextlib.contextmanager
-def composed(config, sim_overrides=None):
-    """rclpy initialised with the params file ``config`` and the five nodes built (the
-    spin loop handles SIGINT); rclpy is shut down on exit. ``sim_overrides`` ({name:
-    value}) go to sim_node's constructor, so they win over every params-file entry."""
+def initialised(config):
+    """rclpy initialised with the params file ``config`` (the spin loop handles SIGINT);
+    shut down on exit."""
     rclpy.init(args=['--ros-args', '--params-file', str(config)],
                signal_handler_options=SignalHandlerOptions.NO)
     try:
-        yield build_all([Parameter(k, value=v) for k, v in (sim_overrides or {}).items()])
+        yield
     finally:
         rclpy.try_shutdown()
+
+
+@contextlib.contextmanager
+def composed(config, sim_overrides=None):
+    """rclpy initialised with the params file ``config`` and the five nodes built; rclpy
+    is shut down on exit. ``sim_overrides`` ({name: value}) go to sim_node's constructor,
+    so they win over every params-file entry."""
+    with initialised(config):
+        yield build_all([Parameter(k, value=v) for k, v in (sim_overrides or {}).items()])
