@@ -47,6 +47,18 @@ KEYS = {
     'measured': 'figures measured on the graph (these keys)',
     'paper': 'figures of the paper\'s setting g = 0.3, zeta_f = 0.3, f_f = f1 (these keys)',
     'tuned': 'figures of the tuner\'s setting (these keys)',
+    'f1_half_power_hz': 'f1 from the half-power points of H12 [Hz]',
+    'zeta1_half_power': 'damping ratio of mode 1 from the half-power bandwidth of H12 [-]',
+    'coherence_min': 'lowest coherence of H22 between 2 x the charge-amplifier corner and '
+                     '0.8 f1 [-]',
+    'proposed': 'PPF setting proposed from the identified figures (these keys)',
+    'model': 'the model\'s own figures (these keys)',
+    'applied': 'ppf_controller parameters read back after the tuned setting was applied '
+               '(gain, damping, frequency_hz, h0, enabled)',
+    'closed_peak_frequency_hz': 'frequency of the closed-loop z2/z1\'\' peak [Hz]',
+    'command_v_per_m_per_s2_peak': 'largest |V_a/z1\'\'| around f1 [V per m/s^2]',
+    'sample_rate_hz': 'the graph\'s sample rate [Hz]',
+    'wall_s': 'wall-clock time of the graph runs [s]',
 }
 
 
@@ -62,6 +74,15 @@ def _clean(value):
     return value
 
 
+# Values of these keys are free-form (parameter names of a node), not figures.
+_FREE_FORM = ('applied',)
+
+
+def documented(figures):
+    """The entries of ``figures`` whose keys are in :data:`KEYS`."""
+    return {k: v for k, v in figures.items() if k in KEYS}
+
+
 def _check_figures(figures, where):
     for key, value in figures.items():
         if key not in KEYS:
@@ -69,7 +90,7 @@ def _check_figures(figures, where):
         if isinstance(value, list):
             for row in value:
                 _check_figures(row, f'{where}.{key}')
-        elif isinstance(value, dict):
+        elif isinstance(value, dict) and key not in _FREE_FORM:
             _check_figures(value, f'{where}.{key}')
 
 

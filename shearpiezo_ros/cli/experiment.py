@@ -1,0 +1,176 @@
+"""``shearpiezo experiment``: the paper's experiments on the live node graph (composed,
+lockstep) or, with ``--model-only``, straight from the reduced model.
+
+Each writes ``summary.json`` (documented keys, SI units) and PNG plots to ``--out`` (default
+out/<experiment>/), prints the summary (``--json``: as JSON) and shows a progress bar on
+stderr while the graph runs.
+"""
+import json
+import math
+import os
+import sys
+
+MAX_SAMPLE_RATE_HZ = 20000.0
+
+
+def _number(text, what, low=None, high=None, low_open=False, high_open=False):
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    ok = math.isfinite(value) and (
+        low is None or (value > low if low_open else value >= low)) and (
+        high is None or (value < high if high_open else value <= high))
+    if not ok:
+        lo = '' if low is None else f'{low:g} {"<" if low_open else "<="} '
+        hi = '' if high is None else f' {"<" if high_open else "<="} {high:g}'
+        raise ValueError(f'{what} must be a number with {lo}{what}{hi}, got {text!r}')
+    return value
+
+
+def _gain(text):
+    return _number(text, '--gain', 0.0, 1.0, high_open=True)
+
+
+def _zeta(text):
+    return _number(text, '--zeta1', 0.0, 1.0, low_open=True, high_open=True)
+
+
+def _gains(text):
+    return [_number(g, '--gains', 0.0, 1.0, high_open=True) for g in text.split(',')]
+
+
+def register(subparsers):
+    parser = subparsers.add_parser('experiment', help="the paper's experiments on the graph")
+    sub = parser.add_subparsers(dest='experiment', required=True, metavar='EXPERIMENT')
+    helps = {'identify': 'actuator chirp: H12, H22, f1, zeta, H0, a proposed PPF setting',
+             'gains': 'closed loop for several g at both damping levels, model vs graph',
+             'time-response': 'base sine at f1: PPF on at the switch; settling',
+             'tune': 'tune PPF on identified FRFs, apply it live and verify it'}
+    for name, text in helps.items():
+        p = sub.add_parser(name, help=text)
+        p.add_argument('--model-only', action='store_true',
+                       help='figures from the reduced model, no graph (fast)')
+        p.add_argument('--json', action='store_true', help='print the summary as JSON')
+        p.add_argument('--out', help=f'output directory (default out/{name}/)')
+        p.add_argument('--zeta1', type=str, default=None,
+                       help='damping ratio of mode 1 (gains: default both 0.11 and 0.01)')
+        p.add_argument('--sample-rate', type=str, default='2000',
+                       help='graph sample rate [Hz] (identify sweeps to 0.4 x it, at most '
+                            '1000 Hz; 10000 for the paper\'s 1-1000 Hz)')
+        p.add_argument('--period', type=str, default='4',
+                       help='chirp period [s] (the frequency resolution is 1/period)')
+        if name in ('identify', 'tune'):
+            p.add_argument('--amplitude', type=str, default='190',
+                           help='actuator chirp amplitude [V] (DAC limit 1 V x 200 = 200 V; '
+                                'lowered where the slew limit needs it)')
+            p.add_argument('--periods', type=str, default='3',
+                           help='actuator chirp periods (the first is dropped), >= 3')
+        if name == 'gains':
+            p.add_argument('--gains', type=str, default='0,0.1,0.2,0.3,0.5',
+                           help='comma-separated g values, 0 <= g < 1')
+        if name == 'time-response':
+            p.add_argument('--gain', type=str, default='0.3', help='PPF gain g, 0 <= g < 1')
+            p.add_argument('--amplitude', type=str, default='1.0',
+                           help='base sine amplitude [m/s^2]')
+            p.add_argument('--switch-at', type=str, default='6',
+                           help='PPF switch-on / disturbance stop time [s]')
+            p.add_argument('--duration', type=str, default='12', help='run length [s]')
+        p.set_defaults(func=run, name=name)
+
+
+def _validate(args):
+    """Parse the numeric options in place; ValueError names the option."""
+    args.zeta1 = None if args.zeta1 is None else _zeta(args.zeta1)
+    args.sample_rate = _number(args.sample_rate, '--sample-rate', 100.0, MAX_SAMPLE_RATE_HZ)
+    args.period = _number(args.period, '--period', 0.5, 60.0)
+    if args.name in ('identify', 'tune'):
+        args.amplitude = _number(args.amplitude, '--amplitude', 0.0, 200.0, low_open=True)
+        periods = _number(args.periods, '--periods', 3, 100)
+        if periods != int(periods):
+            raise ValueError(f'--periods must be a whole number, got {args.periods!r}')
+        args.periods = int(periods)
+    if args.name == 'gains':
+        args.gains = _gains(args.gains)
+    if args.name == 'time-response':
+        args.gain = _gain(args.gain)
+        args.amplitude = _number(args.amplitude, '--amplitude', 0.0, 100.0, low_open=True)
+        args.duration = _number(args.duration, '--duration', 2.0, 600.0)
+        args.switch_at = _number(args.switch_at, '--switch-at', 1.0, args.duration - 1.0)
+
+
+def _out_dir(args):
+    out = args.out or os.path.join('out', args.name)
+    try:
+        os.makedirs(out, exist_ok=True)
+    except OSError as error:
+        raise ValueError(f'--out {out}: cannot create the directory ({error.strerror})')
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise ValueError(f'--out {out}: the directory is not writable')
+    return out
+
+
+class ProgressBar:
+    """A one-line progress bar on stderr: ``name [#####-----]  50%``."""
+
+    WIDTH = 30
+
+    def __init__(self, name, stream=sys.stderr):
+        self.name, self.stream, self.shown = name, stream, -1
+
+    def __call__(self, fraction):
+        percent = int(100 * min(max(fraction, 0.0), 1.0))
+        if percent == self.shown:
+            return
+        self.shown = percent
+        filled = percent * self.WIDTH // 100
+        self.stream.write(f'\r{self.name} [{"#" * filled}{"-" * (self.WIDTH - filled)}] '
+                          f'{percent:3d}%')
+        self.stream.flush()
+
+    def close(self):
+        if self.shown >= 0:
+            self.stream.write('\n')
+            self.stream.flush()
+
+
+def _print(summary, stream=sys.stdout):
+    def walk(value, indent):
+        for key, v in value.items():
+            if isinstance(v, dict):
+                print(f'{indent}{key}:', file=stream)
+                walk(v, indent + '  ')
+            elif isinstance(v, list) and v and isinstance(v[0], dict):
+                print(f'{indent}{key}:', file=stream)
+                for row in v:
+                    print(f'{indent}  -', file=stream)
+                    walk(row, indent + '    ')
+            else:
+                shown = f'{v:.6g}' if isinstance(v, float) else v
+                print(f'{indent}{key}: {shown}', file=stream)
+    walk({k: v for k, v in summary.items() if k != 'notes'}, '')
+    for note in summary['notes']:
+        print(f'note: {note}', file=stream)
+
+
+def run(args):
+    from shearpiezo_ros.experiments import drivers, summary
+    _validate(args)
+    out = _out_dir(args)
+    bar = ProgressBar(args.name)
+    try:
+        figures, notes, draw = drivers.DRIVERS[args.name](args, bar)
+    finally:
+        bar.close()
+    settings = {k: v for k, v in vars(args).items()
+                if k not in ('func', 'json', 'out', 'command', 'experiment', 'name')}
+    result = summary.make(args.name, settings, figures, notes)
+    pngs = draw(out)
+    summary.write(os.path.join(out, 'summary.json'), result)
+    if args.json:
+        print(json.dumps(result, indent=2, sort_keys=True))
+    else:
+        _print(result)
+        print(f'wrote {os.path.join(out, "summary.json")}' +
+              ''.join(f', {os.path.basename(p)}' for p in pngs))
+    return 0

@@ -1,0 +1,368 @@
+"""One driver per experiment: run it on the graph (or the model only), return its figures.
+
+Each driver returns ``(figures, notes, plots)``: figures under the summary's documented keys,
+lines a reader must see, and a function that writes the PNGs into a directory. The graph
+runs go through :mod:`shearpiezo_ros.experiments.graph` (imported only when a graph is run,
+so ``--model-only`` needs no ROS).
+"""
+import math
+
+import numpy as np
+
+from shearpiezo_ros.experiments import (closed_loop, frf, identify, model_only, plots,
+                                        summary, time_response, tuner)
+from shearpiezo_ros.experiments.frf import PlantFrf
+
+SLEW_RATE_V_PER_S = 1e5          # the driver's default slew limit (config/sim_rig.yaml)
+VOLTAGE_LIMIT_V = model_only.VOLTAGE_LIMIT_V
+INJECTION_V = 100.0              # actuator chirp added to the PPF command (gains: V_s/V_a)
+# Base amplitude of the gains chirp: the predicted steady PPF command at the largest g
+# stays at this fraction of the voltage limit or below (the chirp's transient peaks less).
+BASE_COMMAND_SHARE = 0.5
+
+
+def _graph():
+    from shearpiezo_ros.experiments import graph
+    return graph
+
+
+def _topics():
+    from shearpiezo_ros import topics
+    return topics
+
+
+class Progress:
+    """Fractions of one run mapped onto the whole experiment's ``total`` runs."""
+
+    def __init__(self, report, total):
+        self.report, self.total, self.done = report, total, 0
+
+    def run(self):
+        offset = self.done
+        self.done += 1
+        return lambda fraction: self.report((offset + fraction) / self.total)
+
+
+def _series(rec, spec, topic):
+    return _graph().samples(rec, topic, spec.sample_rate_hz, spec.duration_s)
+
+
+# -- identify ---------------------------------------------------------------------------
+def identify_run(sample_rate_hz, zeta1, amplitude_v, period_s, periods, progress):
+    """Actuator chirp (``periods`` x ``period_s``), then a base chirp and its decay (2
+    periods), in one graph run. Returns the identified PlantFrf on the 1/period grid,
+    the H12/H22 estimates, the sweep's stop frequency and its note, and the wall time."""
+    graph, topics = _graph(), _topics()
+    f_stop, note = frf.sweep_stop_hz(1000.0, sample_rate_hz)
+    u = identify.actuator_chirp(sample_rate_hz, period_s, amplitude_v, f_stop, periods,
+                                SLEW_RATE_V_PER_S)
+    n = int(round(period_s * sample_rate_hz))
+    base_start = periods * n
+    spec = graph.Run(duration_s=(periods + 2) * n / sample_rate_hz,
+                     sample_rate_hz=sample_rate_hz, zeta1=zeta1, excitation_v=u,
+                     disturbance={'mode': 'chirp', 'sweep': 'log', 'f0_hz': 1.0,
+                                  'f1_hz': f_stop, 'amplitude_m_per_s2': 1.0,
+                                  'duration_s': period_s,
+                                  'start_s': base_start / sample_rate_hz})
+    rec = graph.run(spec, progress)
+    applied, sensor, tip, base = (_series(rec, spec, t) for t in (
+        topics.ACTUATOR_APPLIED, topics.SENSOR_VOLTAGE, topics.TIP_LASER,
+        topics.BASE_ACCELERATION))
+    est = identify.estimate(applied[:base_start], sensor[:base_start], tip[:base_start],
+                            sample_rate_hz, n)
+    window = slice(base_start, base_start + 2 * n)
+    # The record holds 2 periods: every other bin of its DFT is the 1/period grid.
+    h11 = identify.transient_frf(base[window], tip[window], sample_rate_hz).response[::2]
+    h21 = identify.transient_frf(base[window], sensor[window], sample_rate_hz).response[::2]
+    f = est['h12'].frequencies_hz
+    plant = PlantFrf(f, h11[:f.size], est['h12'].response, h21[:f.size], est['h22'].response)
+    return plant, est, f_stop, note, rec['wall_s']
+
+
+def _model_settings(model):
+    return {'f1_hz': float(model.frequencies_hz[0]), 'zeta1': float(model.damping_ratios[0]),
+            'h0_v_per_v': float(model.h0_v_per_v),
+            'mode1_share_of_h0': float(model.mode1_share_of_h0)}
+
+
+def _ident_figures(fig):
+    p = fig['proposed']
+    return {**{k: fig[k] for k in ('f1_hz', 'zeta1', 'f1_half_power_hz', 'zeta1_half_power',
+                                   'h0_v_per_v', 'mode1_share_of_h0')},
+            'proposed': {'gain': p.gain, 'filter_damping': p.damping,
+                         'filter_frequency_hz': p.frequency_hz, 'h0_v_per_v': p.h0}}
+
+
+def run_identify(opts, report):
+    model = model_only.load(zeta1=opts.zeta1)
+    corner = model_only.corner_hz(model)
+    model_plant = model_only.plant_frf(model)
+    predicted = _ident_figures(model_only.identify(model_plant, corner))
+    figures = {'predicted': predicted, 'sample_rate_hz': opts.sample_rate}
+    notes = []
+    if opts.model_only:
+        figures.update(predicted)
+        return figures, notes, lambda out: []
+    plant, est, f_stop, note, wall = identify_run(opts.sample_rate, opts.zeta1,
+                                                  opts.amplitude, opts.period, opts.periods,
+                                                  Progress(report, 1).run())
+    notes += [note] if note else []
+    measured = _ident_figures(identify.figures(plant.frequencies_hz, plant.h12, plant.h22,
+                                               corner))
+    coherence = est['h22'].band(2 * corner, 0.8 * measured['f1_hz']).coherence
+    figures.update(measured, sweep_stop_hz=f_stop, wall_s=wall,
+                   model=_model_settings(model),
+                   coherence_min=float(coherence.min()) if coherence.size else None)
+    lsb = 2 * 10.0 / 2 ** 12
+    notes.append(f'V_s at the H0 plateau is {abs(measured["h0_v_per_v"]) * opts.amplitude / lsb:.1f}'
+                 ' ADC steps (12 bits, +-10 V): H0 carries the quantisation of the sensor')
+
+    def draw(out):
+        models = {'H12 (m/V)': (model_plant.frequencies_hz, model_plant.h12),
+                  'H22 (V/V)': (model_plant.frequencies_hz, model_plant.h22)}
+        return [plots.frf_overlay({'H12 (m/V)': est['h12'].band(0.5, f_stop),
+                                   'H22 (V/V)': est['h22'].band(0.5, f_stop)}, models, out)]
+    return figures, notes, draw
+
+
+# -- gains ------------------------------------------------------------------------------
+def _peak_figures(f, open_tip, closed_tip, open_sensor, closed_sensor, f1):
+    return {'peak_reduction_db': closed_loop.peak_reduction_db(f, open_tip, closed_tip, f1),
+            'lf_gain_change_db_15hz': closed_loop.gain_change_db(f, open_tip, closed_tip),
+            'sensor_peak_reduction_db': closed_loop.peak_reduction_db(f, open_sensor,
+                                                                      closed_sensor, f1),
+            'sensor_lf_gain_change_db_15hz': closed_loop.gain_change_db(f, open_sensor,
+                                                                        closed_sensor)}
+
+
+def closed_loop_run(sample_rate_hz, zeta1, ppf, base_amplitude, period_s, inject_v, progress,
+                    before_start=None):
+    """Base log chirp (one period, then one of decay), then, if ``inject_v``, an actuator
+    chirp added to the PPF command (one period and one of decay). Returns the transient
+    FRFs z2/z1'' and V_s/r on a 4x zero-padded grid (V_s/r None without injection),
+    the recording's largest |applied voltage| and the wall time."""
+    graph, topics = _graph(), _topics()
+    n = int(round(period_s * sample_rate_hz))
+    f_stop = frf.sweep_stop_hz(1000.0, sample_rate_hz)[0]
+    phases = 4 if inject_v else 2
+    r = np.zeros(phases * n)
+    if inject_v:
+        r[2 * n:3 * n] = identify.actuator_chirp(sample_rate_hz, period_s, inject_v, f_stop, 1,
+                                                 SLEW_RATE_V_PER_S)
+    spec = graph.Run(duration_s=phases * n / sample_rate_hz, sample_rate_hz=sample_rate_hz,
+                     zeta1=zeta1, excitation_v=r, ppf=ppf, before_start=before_start,
+                     disturbance={'mode': 'chirp', 'sweep': 'log', 'f0_hz': 1.0,
+                                  'f1_hz': f_stop, 'amplitude_m_per_s2': base_amplitude,
+                                  'duration_s': period_s})
+    rec = graph.run(spec, progress)
+    base, tip, sensor, applied = (_series(rec, spec, t) for t in (
+        topics.BASE_ACCELERATION, topics.TIP_LASER, topics.SENSOR_VOLTAGE,
+        topics.ACTUATOR_APPLIED))
+    first, second = slice(0, 2 * n), slice(2 * n, 4 * n)
+    tip_frf = identify.transient_frf(base[first], tip[first], sample_rate_hz, 8 * n)
+    sensor_frf = (identify.transient_frf(r[second], sensor[second], sample_rate_hz, 8 * n)
+                  if inject_v else None)
+    return tip_frf, sensor_frf, time_response.peak_abs(applied), rec['wall_s']
+
+
+def _ppf(params, enabled=True):
+    return {'enabled': enabled, 'gain': float(params.gain), 'damping': float(params.damping),
+            'frequency_hz': float(params.frequency_hz), 'h0': float(params.h0)}
+
+
+def _base_amplitude(model, gains):
+    rows = model_only.gains_table(model, [max(gains)])
+    peak = rows[0]['command_v_per_m_per_s2_peak']
+    return min(1.0, BASE_COMMAND_SHARE * VOLTAGE_LIMIT_V / peak) if peak > 0 else 1.0
+
+
+def run_gains(opts, report):
+    zetas = [opts.zeta1] if opts.zeta1 is not None else [model_only.RIG_ZETA1,
+                                                         model_only.LOW_ZETA1]
+    gains = sorted(set(opts.gains) | ({0.0} if not opts.model_only else set()))
+    progress = Progress(report, len(zetas) * len(gains))
+    rows, notes, plants, walls = [], [], {}, []
+    for zeta in zetas:
+        model = model_only.load(zeta1=zeta)
+        f1 = float(model.frequencies_hz[0])
+        predicted = model_only.gains_table(model, opts.gains)
+        plants[zeta] = model_only.plant_frf(model)
+        measured = {}
+        amplitude = _base_amplitude(model, opts.gains)
+        if not opts.model_only:
+            curves = {}
+            for g in gains:
+                params = identify.paper_setting(f1, model.h0_v_per_v, g)
+                curves[g] = closed_loop_run(opts.sample_rate, zeta, _ppf(params, g > 0),
+                                            amplitude, opts.period, INJECTION_V,
+                                            progress.run())
+                walls.append(curves[g][3])
+            open_tip, open_sensor = curves[0.0][0], curves[0.0][1]
+            f = open_tip.frequencies_hz
+            for g in opts.gains:
+                tip, sensor, peak_v, _ = curves[g]
+                measured[g] = {**_peak_figures(f, open_tip.response, tip.response,
+                                               open_sensor.response, sensor.response, f1),
+                               'peak_applied_v': peak_v}
+                if peak_v >= VOLTAGE_LIMIT_V * (1 - 1e-9):
+                    notes.append(f'zeta1 = {zeta:g}, g = {g:g}: the actuator saturates')
+        for row in predicted:
+            out = {'gain': row['gain'], 'zeta1': zeta,
+                   'disturbance_amplitude_m_per_s2': amplitude,
+                   'predicted': summary.documented(row)}
+            if row['gain'] in measured:
+                out['measured'] = measured[row['gain']]
+            rows.append(out)
+    figures = {'rows': rows, 'sample_rate_hz': opts.sample_rate}
+    if walls:
+        figures['wall_s'] = float(sum(walls))
+
+    def draw(out):
+        paths = []
+        for zeta in zetas:
+            mine = [r for r in rows if r['zeta1'] == zeta]
+            f1 = float(model_only.load(zeta1=zeta).frequencies_hz[0])
+            model = model_only.load(zeta1=zeta)
+            settings = {f'g = {g:g}': identify.paper_setting(f1, model.h0_v_per_v, g)
+                        for g in opts.gains if g > 0}
+            paths += [plots.gains_table(mine, out, f'gains_table_zeta{zeta:g}.png'),
+                      plots.closed_loop_gains(plants[zeta], settings, f1, out,
+                                              f'gains_zeta{zeta:g}.png'),
+                      plots.nyquist(plants[zeta], settings, out, f'nyquist_zeta{zeta:g}.png')]
+        return paths
+    return figures, notes, draw
+
+
+# -- time response ----------------------------------------------------------------------
+def time_response_runs(sample_rate_hz, zeta1, params, amplitude, event_s, duration_s,
+                       progress):
+    """The three graph runs of the time-response experiment (see
+    :func:`time_response.figures`), as dicts of per-sample arrays."""
+    graph, topics = _graph(), _topics()
+    sine = {'mode': 'sine', 'amplitude_m_per_s2': amplitude, 'frequency_hz': 0.0}
+    runs = []
+    for stop_s, enabled, switches in ((0.0, False, ((event_s, {'enabled': True}),)),
+                                      (event_s, False, ()), (event_s, True, ())):
+        spec = graph.Run(duration_s=duration_s, sample_rate_hz=sample_rate_hz, zeta1=zeta1,
+                         disturbance={**sine, 'stop_s': stop_s}, ppf=_ppf(params, enabled),
+                         switches=switches)
+        rec = graph.run(spec, progress.run())
+        n = int(math.floor(duration_s * sample_rate_hz))
+        runs.append({'time_s': np.arange(n) / sample_rate_hz,
+                     'tip_m': _series(rec, spec, topics.TIP_LASER),
+                     'command_v': _series(rec, spec, topics.ACTUATOR_COMMAND),
+                     'applied_v': _series(rec, spec, topics.ACTUATOR_APPLIED),
+                     'wall_s': rec['wall_s']})
+    return runs
+
+
+def run_time_response(opts, report):
+    zeta = model_only.RIG_ZETA1 if opts.zeta1 is None else opts.zeta1
+    model = model_only.load(zeta1=zeta)
+    pred = model_only.time_response_figures(model, opts.gain, opts.amplitude,
+                                            opts.sample_rate, opts.switch_at, opts.duration)
+    figures = {'zeta1': zeta, 'gain': opts.gain, 'f1_hz': pred['f1_hz'],
+               'disturbance_amplitude_m_per_s2': opts.amplitude,
+               'predicted': pred['predicted'], 'saturating': pred['saturating'],
+               'linear_limit_m_per_s2': pred['linear_limit_m_per_s2'],
+               'sample_rate_hz': opts.sample_rate}
+    notes = []
+    runs = None
+    if not opts.model_only:
+        params = identify.paper_setting(pred['f1_hz'], model.h0_v_per_v, opts.gain)
+        runs = time_response_runs(opts.sample_rate, zeta, params, opts.amplitude,
+                                  opts.switch_at, opts.duration, Progress(report, 3))
+        figures['measured'] = time_response.figures(*runs, opts.switch_at, opts.duration,
+                                                    VOLTAGE_LIMIT_V)
+        figures['wall_s'] = float(sum(r['wall_s'] for r in runs))
+    seen = figures.get('measured', pred['saturating'])
+    if seen['saturated_fraction'] > 0:
+        notes.append(f'the actuator saturates ({seen["saturated_fraction"]:.1%} of the '
+                     f'samples at {VOLTAGE_LIMIT_V:g} V): the loop is linear only up to '
+                     f'{pred["linear_limit_m_per_s2"]:.3g} m/s^2')
+    else:
+        notes.append(f'no saturation; the loop stays linear up to '
+                     f'{pred["linear_limit_m_per_s2"]:.3g} m/s^2 of base amplitude')
+
+    def draw(out):
+        if runs is None:
+            return []
+        labels = ('PPF on at the switch', 'settling, PPF off', 'settling, PPF on')
+        return [plots.time_response(dict(zip(labels, runs)), out, limit_v=VOLTAGE_LIMIT_V)]
+    return figures, notes, draw
+
+
+# -- tune -------------------------------------------------------------------------------
+def _setting(params):
+    return {'gain': params.gain, 'filter_damping': params.damping,
+            'filter_frequency_hz': params.frequency_hz, 'h0_v_per_v': params.h0}
+
+
+def _apply_and_read_back(params, readback):
+    """A before_start hook: set ``params`` on ppf_controller through its parameter
+    services, then read them back into ``readback``."""
+    from shearpiezo_ros.param_client import ParameterClient
+
+    def hook(node):
+        with ParameterClient('ppf_controller', node=node) as client:
+            for name, value in _ppf(params).items():
+                ok, reason = client.set(name, value)
+                if not ok:
+                    raise ValueError(f'ppf_controller refused {name} = {value}: {reason}')
+            readback.update({name: client.get(name) for name in _ppf(params)})
+    return hook
+
+
+def run_tune(opts, report):
+    zeta = model_only.RIG_ZETA1 if opts.zeta1 is None else opts.zeta1
+    model = model_only.load(zeta1=zeta)
+    corner = model_only.corner_hz(model)
+    progress = Progress(report, 4)
+    notes, walls = [], []
+    if opts.model_only:
+        plant = model_only.plant_frf(model)
+        ident = model_only.identify(plant, corner)
+    else:
+        plant, _, _, note, wall = identify_run(opts.sample_rate, zeta, opts.amplitude,
+                                               opts.period, opts.periods, progress.run())
+        walls.append(wall)
+        notes += [note] if note else []
+        ident = identify.figures(plant.frequencies_hz, plant.h12, plant.h22, corner)
+    result = tuner.tune(plant, ident['f1_hz'], ident['h0_v_per_v'])
+    tuned, paper = result['params'], result['paper_params']
+    figures = {'f1_hz': ident['f1_hz'], 'zeta1': ident['zeta1'],
+               'h0_v_per_v': ident['h0_v_per_v'], 'sample_rate_hz': opts.sample_rate,
+               'tuned': {**_setting(tuned), 'predicted': summary.documented(result['figures'])},
+               'paper': {**_setting(paper),
+                         'predicted': summary.documented(result['paper_figures'])}}
+    if not opts.model_only:
+        f1 = ident['f1_hz']
+        # The open loop on the same grid and base chirp as the verification runs.
+        open_tip, _, _, wall = closed_loop_run(opts.sample_rate, zeta, {}, 1.0, opts.period,
+                                               0.0, progress.run())
+        walls.append(wall)
+        f = open_tip.frequencies_hz
+        for key, params in (('tuned', tuned), ('paper', paper)):
+            readback = {}
+            tip, _, peak_v, wall = closed_loop_run(
+                opts.sample_rate, zeta, {}, 1.0, opts.period, 0.0, progress.run(),
+                before_start=_apply_and_read_back(params, readback))
+            walls.append(wall)
+            figures[key]['measured'] = {
+                'peak_reduction_db': closed_loop.peak_reduction_db(f, open_tip.response,
+                                                                   tip.response, f1),
+                'lf_gain_change_db_15hz': closed_loop.gain_change_db(f, open_tip.response,
+                                                                     tip.response),
+                'peak_applied_v': peak_v}
+            figures[key]['applied'] = readback
+        figures['wall_s'] = float(sum(walls))
+
+    def draw(out):
+        settings = {'tuned': tuned, 'paper': paper}
+        return [plots.closed_loop_gains(plant, settings, ident['f1_hz'], out, 'tune.png'),
+                plots.nyquist(plant, settings, out, 'tune_nyquist.png')]
+    return figures, notes, draw
+
+
+DRIVERS = {'identify': run_identify, 'gains': run_gains, 'time-response': run_time_response,
+           'tune': run_tune}

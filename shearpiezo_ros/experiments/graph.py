@@ -1,0 +1,241 @@
+"""Running an experiment on the live node graph: composed in one process, lockstep.
+
+The one module of the experiments package that imports rclpy. A :class:`Run` says what to
+drive; :func:`run` builds the rig's nodes (sim_node, sensor_acquisition, tip_laser,
+actuator_driver) with the run's overrides, puts either an excitation node (identification:
+it answers every /sensor/voltage sample with the chirp, in place of the PPF) or the PPF
+controller with its command relayed through the excitation node (which adds an injected
+voltage) in front of the driver, spins until sim_node's duration ends and returns the
+recorded signals.
+
+Two seams stay small on purpose: :func:`recorder` (in-process today, a bag recorder later)
+and :func:`damped_model_file` (a re-damped model file today, sim_node's damping parameter
+later).
+"""
+import dataclasses
+import math
+import os
+import tempfile
+import threading
+
+import numpy as np
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.task import Future
+
+from shearpiezo_ros import paths, topics
+from shearpiezo_ros.nodes import common, graph_nodes
+from shearpiezo_ros.nodes.recorder import ScalarRecorder
+
+# The PPF's command goes here when the excitation node relays it (experiment-private).
+PPF_COMMAND = topics.Topic('/experiment/ppf_command', topics.Vector3Stamped,
+                           topics.CONTROL_QOS, 'V', 'PPF command before the injected voltage')
+RECORDED = (topics.BASE_ACCELERATION, topics.SENSOR_VOLTAGE, topics.TIP_LASER,
+            topics.ACTUATOR_COMMAND, topics.ACTUATOR_APPLIED)
+STEADY = Clock(clock_type=ClockType.STEADY_TIME)
+
+
+@dataclasses.dataclass(frozen=True)
+class Run:
+    """One run of the graph.
+
+    Attributes
+    ----------
+    duration_s : float
+        Simulated seconds.
+    sample_rate_hz : float
+        The graph's sample rate (every node's read-only ``sample_rate_hz``).
+    zeta1 : float or None
+        Damping ratio of mode 1 (None: the model file's).
+    disturbance : dict
+        sim_node's ``disturbance.<field>`` values (without the prefix).
+    excitation_v : ndarray or None
+        Voltage added at the actuator command for sample k (0 after its end).
+    ppf : dict or None
+        ppf_controller parameters; None runs without it (open loop, the excitation alone).
+    switches : tuple of (float, dict)
+        (time [s], ppf parameters) set in-process on the first sample at or after the time.
+    before_start : callable or None
+        ``before_start(node)``, called in a thread once the graph is up and before the
+        first sample (the loop starts only after it returns); ``node`` is an rclpy node
+        the graph's executor spins (for service clients, e.g. ParameterClient(node=...)).
+    """
+
+    duration_s: float
+    sample_rate_hz: float = 2000.0
+    zeta1: float = None
+    disturbance: dict = dataclasses.field(default_factory=dict)
+    excitation_v: np.ndarray = None
+    ppf: dict = None
+    switches: tuple = ()
+    before_start: object = None
+
+
+class ExcitationNode(Node):
+    """Answers each sample with the PPF command (if relaying) plus the excitation of the
+    sample, stamped with the sample's stamp, as ppf_controller answers.
+
+    Its command publisher is created only when :meth:`open` is called: sim_node starts its
+    lockstep only when every link of the loop has a publisher, so until then the graph is
+    up and waits (what ``Run.before_start`` uses).
+    """
+
+    def __init__(self, excitation_v, sample_rate_hz, relay, **kwargs):
+        super().__init__('experiment_excitation', **kwargs)
+        self.finished = Future()  # never done: runs as long as the graph
+        self._u = np.zeros(0) if excitation_v is None else np.asarray(excitation_v, float)
+        self._period_ns = 1e9 / sample_rate_hz
+        self._relay = relay
+        self._publisher = None
+        self._opened = threading.Event()
+        source = PPF_COMMAND if relay else topics.SENSOR_VOLTAGE
+        self.create_subscription(source.type, source.name,
+                                 topics.scalar_callback(self._on_sample), source.qos, raw=True)
+        self._poll = self.create_timer(0.02, self._open_when_asked, clock=STEADY)
+
+    def open(self):
+        """Let the loop start (thread-safe: the publisher is made in the executor)."""
+        self._opened.set()
+
+    def _open_when_asked(self):
+        if self._opened.is_set():
+            self._poll.cancel()
+            self._publisher = topics.ScalarPublisher(self.create_publisher(
+                topics.ACTUATOR_COMMAND.type, topics.ACTUATOR_COMMAND.name,
+                topics.ACTUATOR_COMMAND.qos))
+
+    def _on_sample(self, stamp_ns, value, _):
+        k = int(round(stamp_ns / self._period_ns))
+        extra = self._u[k] if k < self._u.size else 0.0
+        self._publisher.publish((value if self._relay else 0.0) + extra, stamp_ns)
+
+    def on_shutdown(self):
+        """Nothing to release: the driver's watchdog takes the actuator to 0 V."""
+
+
+def damped_model_file(zeta1, directory):
+    """A model file with mode 1 re-damped to ``zeta1`` in ``directory`` (absolute path)."""
+    from shearpiezo_ros.experiments import model_only
+    from sim_node.model.model_file import save_reduced_model
+    path = os.path.join(os.path.abspath(directory), f'beam_model_zeta1_{zeta1:g}.npz')
+    save_reduced_model(path, model_only.load(zeta1=zeta1))
+    return path
+
+
+def recorder(recorded=RECORDED):
+    """(node, fetch): the node records ``recorded`` while the graph spins; ``fetch()``
+    returns {topic name: (time_s, values)} afterwards."""
+    node = ScalarRecorder(recorded, name='experiment_recorder')
+    return node, lambda: {t.name: node.arrays(t) for t in recorded}
+
+
+def _progress_timer(node, rows, duration_s, progress):
+    def report():
+        if rows:
+            progress(min(1.0, rows[-1][0] / duration_s))
+    node.create_timer(0.25, report, clock=STEADY)
+
+
+def _switcher(node, ppf, switches):
+    """Set ``switches`` on ``ppf`` on the first sensor charge at or after each time."""
+    pending = sorted(switches, key=lambda s: s[0])
+
+    def on_charge(stamp_ns, _value, _flag):
+        while pending and stamp_ns >= pending[0][0] * 1e9:
+            ppf.set_parameters([Parameter(k, value=v) for k, v in pending.pop(0)[1].items()])
+    node.create_subscription(topics.SENSOR_CHARGE.type, topics.SENSOR_CHARGE.name,
+                             topics.scalar_callback(on_charge), topics.SENSOR_CHARGE.qos,
+                             raw=True)
+
+
+def _overrides(values):
+    return [Parameter(k, value=v) for k, v in values.items()]
+
+
+def run(spec, progress=None):
+    """Run the graph once as ``spec`` says.
+
+    Parameters
+    ----------
+    spec : Run
+    progress : callable, optional
+        ``progress(fraction)`` a few times a second (simulated time / duration).
+
+    Returns
+    -------
+    dict
+        {topic name: (time_s, values)} of :data:`RECORDED`, and 'wall_s' (spin time).
+    """
+    with tempfile.TemporaryDirectory(prefix='shearpiezo_experiment_') as tmp:
+        rate = [Parameter('sample_rate_hz', value=float(spec.sample_rate_hz))]
+        sim = {'lockstep': True, 'duration_s': float(spec.duration_s),
+               **{f'disturbance.{k}': v for k, v in spec.disturbance.items()}}
+        if spec.zeta1 is not None:
+            sim['model_file'] = damped_model_file(spec.zeta1, tmp)
+        if 'disturbance.mode' not in sim:
+            sim['disturbance.mode'] = 'off'
+        with graph_nodes.initialised(paths.config_path('sim_rig.yaml')):
+            nodes = [cls(parameter_overrides=rate) for cls in (
+                graph_nodes.ActuatorDriver, graph_nodes.SensorAcquisition,
+                graph_nodes.TipLaser)]
+            nodes.append(graph_nodes.SimNode(parameter_overrides=rate + _overrides(sim)))
+            excitation = ExcitationNode(spec.excitation_v, spec.sample_rate_hz,
+                                        relay=spec.ppf is not None)
+            nodes.append(excitation)
+            ppf = None
+            if spec.ppf is not None:
+                ppf = graph_nodes.PpfControllerNode(
+                    parameter_overrides=rate + _overrides(spec.ppf),
+                    cli_args=['--ros-args', '-r',
+                              f'{topics.ACTUATOR_COMMAND.name}:={PPF_COMMAND.name}'])
+                nodes.append(ppf)
+            rec, fetch = recorder()
+            nodes.append(rec)
+            if progress is not None:
+                _progress_timer(rec, rec.samples[topics.SENSOR_VOLTAGE.name],
+                                spec.duration_s, progress)
+            if spec.switches:
+                _switcher(rec, ppf, spec.switches)
+            thread = _start_hook(spec.before_start, excitation, rec)
+            started = STEADY.now().nanoseconds
+            common.spin_nodes(nodes, 'events')
+            wall_s = (STEADY.now().nanoseconds - started) * 1e-9
+            if thread is not None:
+                thread.join(timeout=1.0)
+            out = fetch()
+    if thread is not None and thread.error:
+        raise thread.error[0]
+    out['wall_s'] = wall_s
+    return out
+
+
+class _Hook(threading.Thread):
+    def __init__(self, hook, excitation, node):
+        super().__init__(daemon=True)
+        self.hook, self.excitation, self.node, self.error = hook, excitation, node, []
+
+    def run(self):
+        try:
+            self.hook(self.node)
+        except Exception as error:  # reported by run() once the graph has stopped
+            self.error.append(error)
+            self.excitation.finished.set_result(True)  # ends the spin
+            return
+        self.excitation.open()
+
+
+def _start_hook(hook, excitation, node):
+    if hook is None:
+        excitation.open()
+        return None
+    thread = _Hook(hook, excitation, node)
+    thread.start()
+    return thread
+
+
+def samples(recording, topic, sample_rate_hz, duration_s):
+    """A recorded topic on samples 0..n-1 (NaN where no sample arrived)."""
+    from shearpiezo_ros.experiments.identify import on_samples
+    t, x = recording[topic.name]
+    return on_samples(t, x, sample_rate_hz, int(math.floor(duration_s * sample_rate_hz)))
