@@ -30,3 +30,10 @@ def config_path(name: str) -> pathlib.Path:
             return path
         tried.append(str(path))
     raise FileNotFoundError(f"config file '{name}' not found; looked in: {', '.join(tried)}")
+
+
+def is_package_config(path) -> bool:
+    """True if ``path`` lies directly in one of the package's config/ directories (the
+    installed data, which commands must not overwrite unless told to by name)."""
+    parent = pathlib.Path(path).resolve().parent
+    return any(parent == (share / 'config').resolve() for share in _candidate_share_dirs())

@@ -68,6 +68,14 @@ class ModalPlant:
         return np.outer(self.c_modal[:, i], self.b_modal[i]) / self.omega_rad_s[i] ** 2
 
 
+def check_n_modes(n_modes, available, name='n_modes'):
+    """ValueError unless 1 <= n_modes <= available (the modes the model has)."""
+    if isinstance(n_modes, bool) or not isinstance(n_modes, (int, np.integer)) \
+            or not 1 <= n_modes <= available:
+        raise ValueError(f'{name} must be in 1..{available} (the modes of the model), '
+                         f'got {n_modes}')
+
+
 def lowest_eigenvalues(k, m, n_modes=None):
     """Lowest generalised eigenvalues of (k, m), ascending, and mass-normalised vectors.
 
@@ -92,6 +100,7 @@ def lowest_eigenvalues(k, m, n_modes=None):
     """
     n = k.shape[0]
     n_modes = n if n_modes is None else n_modes
+    check_n_modes(n_modes, n)
     mu, phi = scipy.linalg.eigh(m, k, subset_by_index=[n - n_modes, n - 1], check_finite=False)
     mu, phi = mu[::-1], phi[:, ::-1]
     return 1 / mu, phi / np.sqrt(mu)
@@ -191,7 +200,7 @@ def shear_strain(cfg, n_modes=3, reference_mode=3, points_per_element=5):
     cfg : config.BeamConfig
     n_modes : int
     reference_mode : int
-        1-based mode used for the cross-mode normalisation.
+        1-based mode used for the cross-mode normalisation, one of 1..n_modes.
 
     Returns
     -------
@@ -201,15 +210,13 @@ def shear_strain(cfg, n_modes=3, reference_mode=3, points_per_element=5):
         'normalised_to_reference' (n, p) (divided by max |S| of ``reference_mode``),
         'x_max_m' (n,) (x of max |S| per mode), 'frequencies_hz' (n,).
     """
-    if not 1 <= reference_mode <= max(n_modes, reference_mode):
-        raise ValueError(f'reference_mode must be >= 1, got {reference_mode}')
     model = fe.build(cfg, patches=())
+    check_n_modes(n_modes, model.n_dofs)
+    check_n_modes(reference_mode, n_modes, 'reference_mode')
     md = modes(model)
-    k = max(n_modes, reference_mode)
-    x, s = fe.core_shear_strain(model, md.shapes[:, :k], points_per_element)
+    x, s = fe.core_shear_strain(model, md.shapes[:, :n_modes], points_per_element)
     peak = np.abs(s).max(axis=0)
-    return {'x_m': x, 'strain_per_sqrt_kg': s[:, :n_modes].T,
-            'normalised_per_mode': (s / peak).T[:n_modes],
-            'normalised_to_reference': (s / peak[reference_mode - 1]).T[:n_modes],
-            'x_max_m': x[np.abs(s).argmax(axis=0)][:n_modes],
+    return {'x_m': x, 'strain_per_sqrt_kg': s.T, 'normalised_per_mode': (s / peak).T,
+            'normalised_to_reference': (s / peak[reference_mode - 1]).T,
+            'x_max_m': x[np.abs(s).argmax(axis=0)],
             'frequencies_hz': md.frequencies_hz[:n_modes]}

@@ -38,6 +38,32 @@ def set_dotted(data, key, value):
     node[last] = value
 
 
+def _start_value(data, key, lo, hi, name):
+    """The value of a fitted key, checked to be a real number within its bounds."""
+    section, _, leaf = key.rpartition('.')
+    value = get_dotted(data, key)
+    if leaf not in config.KEYS.get(section, ()) or key in config.KEYS \
+            or isinstance(value, (bool, int, list, dict)):
+        raise ValueError(f'{name}: {key} is not a real-valued parameter to fit')
+    v = float(value)   # a number or numeric string: from_dict has accepted it
+    if not 0 < lo <= v <= hi < np.inf:
+        raise ValueError(f'{name}: {key} = {v:g} must lie within bounds 0 < {lo:g} <= '
+                         f'value <= {hi:g} < inf')
+    return v
+
+
+def misses(result, tolerance):
+    """One line describing the targets the fit misses by more than ``tolerance`` (relative),
+    or '' when it meets them all."""
+    bad = [m for m, r in result['relative_residuals'].items() if not abs(r) <= tolerance]
+    text = '; '.join(f"mode {m} model {result['model_hz'][m]:.6g} Hz vs target "
+                     f"{result['targets_hz'][m]:.6g} Hz (relative residual "
+                     f"{result['relative_residuals'][m]:.3g})" for m in bad)
+    if not result['success']:
+        text = '; '.join(filter(None, [text, f"the fit did not converge: {result['message']}"]))
+    return text
+
+
 def frequencies_hz(cfg, n_modes):
     """First n short-circuit natural frequencies (Hz) of a config, shape (n_modes,)."""
     model = fe.build(cfg)
@@ -68,13 +94,14 @@ def calibrate(data, fit, targets_hz, name='config'):
     """
     if not fit or not targets_hz:
         raise ValueError('calibrate needs at least one parameter and one target')
-    p0 = []
-    for key, lo, hi in fit:
-        v = float(get_dotted(data, key))
-        if not 0 < lo <= v <= hi:
-            raise ValueError(f'{name}: {key} = {v:g} must lie within bounds 0 < {lo:g} <= '
-                             f'value <= {hi:g}')
-        p0.append(v)
+    n_available = fe.build(config.from_dict(data, name)).n_dofs   # names a bad field first
+    for mode, hz in targets_hz.items():
+        if not 1 <= mode <= n_available:
+            raise ValueError(f'target mode {mode} must be in 1..{n_available} (the modes of '
+                             'the model)')
+        if not 0 < hz < np.inf:
+            raise ValueError(f'target for mode {mode} must be a frequency > 0 Hz, got {hz:g}')
+    p0 = [_start_value(data, key, lo, hi, name) for key, lo, hi in fit]
     modes = sorted(targets_hz)
     target = np.array([targets_hz[m] for m in modes])
     logp0 = np.log(p0)

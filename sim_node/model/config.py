@@ -5,15 +5,42 @@ Numbers may be written as YAML numbers or as numeric strings: PyYAML (YAML 1.1) 
 ``197e9`` (no dot) as a string, so such strings are accepted when ``float()`` parses them to a
 finite value. Booleans, non-finite and other non-numeric values are rejected.
 
-Every error is a ``ValueError`` whose message starts with the file name and names the field,
-e.g. ``beam.yaml: facing.thickness_m must be > 0, got -1``.
+Every error is a ``ValueError`` (``FileNotFoundError`` for a missing file) with a one-line
+message that starts with the file name and names the field, e.g.
+``beam.yaml: facing.thickness_m must be > 0, got -1``. Unknown keys are errors too (a
+misspelt ``widht_m`` would otherwise be ignored silently); the ``calibration`` block written by
+``shearpiezo model calibrate`` is a record and is not read.
 """
 import dataclasses
+import difflib
 import hashlib
 import math
 import pathlib
 
 import yaml
+
+# The keys of every mapping, by dotted path ('' is the document). Reading a key not listed here
+# is a programming error; a key in the file not listed here is the user's (see _Reader.keys).
+KEYS = {
+    '': ('beam', 'facing', 'core', 'piezo', 'stack', 'damping', 'charge_amplifier', 'mesh',
+         'calibration'),
+    'beam': ('length_m', 'width_m'),
+    'facing': ('thickness_m', 'youngs_modulus_pa', 'density_kg_m3'),
+    'core': ('thickness_m', 'foam', 'spacers'),
+    'core.foam': ('shear_modulus_pa', 'density_kg_m3'),
+    'core.spacers': ('shear_modulus_pa', 'density_kg_m3', 'length_m', 'centres_m'),
+    'piezo': ('length_m', 'width_m', 'thickness_m', 'compliance_s55_m2_per_n', 'd15_m_per_v',
+              'permittivity_f_per_m', 'density_kg_m3', 'actuator_centre_m', 'gap_m'),
+    'stack': ('alumina', 'glue', 'actuator_glue_stiffness_factor',
+              'sensor_glue_stiffness_factor'),
+    'stack.alumina': ('thickness_m', 'shear_modulus_pa', 'density_kg_m3', 'layers'),
+    'stack.glue': ('thickness_m', 'shear_modulus_pa', 'density_kg_m3', 'layers'),
+    'damping': ('modal_damping_ratios', 'structural_loss_factor'),
+    'charge_amplifier': ('feedback_capacitance_f', 'feedback_resistance_ohm'),
+    'mesh': ('elements_per_m', 'min_elements_per_segment'),
+}
+# Dense FE matrices have 6 DOFs per element: 2000 elements are 12k DOFs, 1.1 GB per matrix.
+MAX_ELEMENTS = 2000
 
 
 @dataclasses.dataclass(frozen=True)
@@ -144,10 +171,22 @@ class _Reader:
         raise ValueError(f'{self.name}: {field} {msg}')
 
     def section(self, data, field):
+        """The mapping at ``field``, its keys checked against :data:`KEYS`."""
         value = self._get(data, field)
         if not isinstance(value, dict):
-            self.fail(field, f'must be a mapping, got {value!r}')
+            self.fail(field, f'must be a mapping, got {_short(value)}')
+        self.keys(value, field)
         return value
+
+    def keys(self, data, field):
+        """Reject keys of the mapping ``data`` (at dotted ``field``) that KEYS does not list."""
+        known = KEYS[field]
+        for key in data:
+            if key not in known:
+                close = difflib.get_close_matches(str(key), known, n=1)
+                hint = f'did you mean {close[0]}?' if close else f'known: {", ".join(known)}'
+                self.fail(f'{field}.{key}' if field else str(key),
+                          f'is not a known key ({hint})')
 
     def number(self, data, field, lo=None, lo_open=True, hi=None, hi_open=True):
         value = self._to_float(field, self._get(data, field))
@@ -157,7 +196,7 @@ class _Reader:
     def integer(self, data, field, lo):
         value = self._get(data, field)
         if isinstance(value, bool) or not isinstance(value, int):
-            self.fail(field, f'must be an integer, got {value!r}')
+            self.fail(field, f'must be an integer, got {_short(value)}')
         if value < lo:
             self.fail(field, f'must be >= {lo}, got {value}')
         return value
@@ -165,7 +204,8 @@ class _Reader:
     def numbers(self, data, field, lo=None, lo_open=True, hi=None, hi_open=True, min_len=1):
         values = self._get(data, field)
         if not isinstance(values, list) or len(values) < min_len:
-            self.fail(field, f'must be a list of at least {min_len} numbers, got {values!r}')
+            self.fail(field, f'must be a list of at least {min_len} numbers, got '
+                      f'{_short(values)}')
         out = []
         for i, v in enumerate(values):
             item = f'{field}[{i}]'
@@ -174,20 +214,21 @@ class _Reader:
         return tuple(out)
 
     def _get(self, data, field):
-        key = field.rsplit('.', 1)[-1]
+        section, _, key = field.rpartition('.')
+        assert key in KEYS[section], field  # every field read is declared in KEYS
         if key not in data:
             self.fail(field, 'is missing')
         return data[key]
 
     def _to_float(self, field, value):
-        if isinstance(value, bool):
-            self.fail(field, f'must be a number, got {value!r}')
+        if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+            self.fail(field, f'must be a number, got {_short(value)}')
         try:
             out = float(value)
-        except (TypeError, ValueError):
-            self.fail(field, f'must be a number, got {value!r}')
+        except (ValueError, OverflowError):   # 'abc'; an int beyond the float range
+            self.fail(field, f'must be a number, got {_short(value)}')
         if not math.isfinite(out):
-            self.fail(field, f'must be finite, got {value!r}')
+            self.fail(field, f'must be finite, got {_short(value)}')
         return out
 
     def _check_range(self, field, v, lo, lo_open, hi, hi_open):
@@ -231,7 +272,7 @@ def _damping(r, data):
     keys = [k for k in ('modal_damping_ratios', 'structural_loss_factor') if k in data]
     if len(keys) != 1:
         r.fail('damping', 'must give exactly one of modal_damping_ratios, '
-               f'structural_loss_factor; got {sorted(data)}')
+               f'structural_loss_factor; got {sorted(map(str, data)) or "neither"}')
     if keys[0] == 'modal_damping_ratios':
         values = r.numbers(data, 'damping.modal_damping_ratios', lo=0, lo_open=False, hi=1)
     else:
@@ -259,6 +300,7 @@ def from_dict(data, name='config', source_text=''):
     r = _Reader(name)
     if not isinstance(data, dict):
         r.fail('document', f'must be a mapping, got {type(data).__name__}')
+    r.keys(data, '')
     beam, facing, core = (r.section(data, k) for k in ('beam', 'facing', 'core'))
     spacers = r.section(core, 'core.spacers')
     stack = r.section(data, 'stack')
@@ -294,8 +336,9 @@ def from_dict(data, name='config', source_text=''):
 
 
 def _check_layout(r, cfg):
-    """Reject spacers or patches that leave the beam or overlap each other."""
-    from .layout import patch_spans, spacer_spans  # layout depends on this module's types
+    """Reject spacers or patches that leave the beam or overlap each other, and meshes too
+    large to assemble."""
+    from .layout import n_elements, patch_spans, segments, spacer_spans  # layout uses our types
     spans = [(f'core.spacers.centres_m[{i}]', a, b) for i, (a, b) in enumerate(spacer_spans(cfg))]
     spans += [(f'piezo.actuator_centre_m ({name})', a, b)
               for name, (a, b) in patch_spans(cfg).items()]
@@ -306,6 +349,10 @@ def _check_layout(r, cfg):
     for (f1, _, b1), (f2, a2, _) in zip(spans, spans[1:]):
         if a2 < b1:
             r.fail(f2, f'overlaps {f1}')
+    total = sum(n_elements(cfg.mesh, seg.x1_m - seg.x0_m) for seg in segments(cfg))
+    if total > MAX_ELEMENTS:
+        r.fail('mesh', f'gives {total:.4g} elements, more than the {MAX_ELEMENTS} the dense FE '
+               'matrices allow (lower elements_per_m or min_elements_per_segment)')
 
 
 def load(path):
@@ -320,17 +367,54 @@ def load(path):
     BeamConfig
     """
     path = pathlib.Path(path)
-    text = path.read_text()
-    return loads(text, name=path.name)
+    return loads(read_text(path), name=path.name)
+
+
+def read_text(path):
+    """The text of a config file, or a one-line error naming the file.
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` does not exist.
+    ValueError
+        If it is a directory, unreadable or not UTF-8 text.
+    """
+    path = pathlib.Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f'{path}: no such config file')
+    if path.is_dir():
+        raise ValueError(f'{path}: is a directory, not a config file')
+    try:
+        return path.read_text(encoding='utf-8')
+    except UnicodeDecodeError as exc:
+        raise ValueError(f'{path}: not a UTF-8 text file (byte {exc.start})') from None
+    except OSError as exc:
+        raise ValueError(f'{path}: cannot read: {exc.strerror or exc}') from None
+
+
+def parse(text, name='config'):
+    """The YAML document in ``text``; a malformed one is a one-line ValueError with its place."""
+    try:
+        return yaml.safe_load(text)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
+        what = exc.problem or exc.context or 'malformed'
+        raise ValueError(f'{name}: not valid YAML{where}: {what}') from None
+    except yaml.YAMLError as exc:   # e.g. a control character (ReaderError)
+        raise ValueError(f'{name}: not valid YAML: {" ".join(str(exc).split())}') from None
 
 
 def loads(text, name='config'):
     """Parse and validate YAML text (see :func:`load`)."""
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ValueError(f'{name}: not valid YAML: {exc}') from exc
-    return from_dict(data, name=name, source_text=text)
+    return from_dict(parse(text, name), name=name, source_text=text)
+
+
+def _short(value, limit=60):
+    """One-line repr of a value from the file, cut to ``limit`` characters."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + '...'
 
 
 def replace(cfg, **changes):

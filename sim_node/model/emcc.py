@@ -63,6 +63,7 @@ def k2(model, patch='actuator', n_modes=3, md=None):
     md = analysis.modes(model) if md is None else md
     p = model.patches[patch]
     lam = md.omega_rad_s ** 2
+    analysis.check_n_modes(n_modes, len(lam))
     th2 = (md.shapes.T @ p.theta) ** 2
     delta = np.array([_secular_delta(lam, th2, p.capacitance_f, i) for i in range(n_modes)])
     return delta / (lam[:n_modes] + delta)
@@ -110,6 +111,10 @@ def sweep(cfg, positions_m=None, n_modes=3, workers=2, progress=None):
         'positions_m' (p,), 'k2' {mode number: (p,)}, 'x_max_m' {mode number: x of max K^2}.
     """
     xs = default_positions(cfg) if positions_m is None else np.asarray(positions_m, float)
+    if xs.ndim != 1 or len(xs) < 1:
+        raise ValueError(f'positions_m must be a non-empty list of positions, got {xs.shape}')
+    if workers < 1:
+        raise ValueError(f'workers must be >= 1, got {workers}')
     show = sys.stderr.isatty() if progress is None else progress
     jobs = [(cfg, float(x), n_modes) for x in xs]
     if workers > 1:

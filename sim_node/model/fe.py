@@ -31,11 +31,10 @@ Global DOF numbering: node k (at element ends) has [u_t, u_b, W, W'] at 6k..6k+3
 of element e has [u_t, u_b] at 6e+4, 6e+5. The clamp (x = 0) removes the four DOFs of node 0.
 """
 import dataclasses
-import math
 
 import numpy as np
 
-from .layout import patch_spans, segments
+from .layout import n_elements, patch_spans, segments
 
 _GAUSS_POINTS, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(4)  # exact for Hermite mass
 _GAUSS_XI, _GAUSS_W = (_GAUSS_POINTS + 1) / 2, _GAUSS_WEIGHTS / 2     # mapped to [0, 1]
@@ -179,7 +178,7 @@ def mesh(cfg, patches=('actuator', 'sensor'), actuator_centre_m=None):
     x, kinds = [0.0], []
     for seg in segments(cfg, patches, actuator_centre_m):
         length = seg.x1_m - seg.x0_m
-        n = max(cfg.mesh.min_elements_per_segment, math.ceil(length * cfg.mesh.elements_per_m))
+        n = n_elements(cfg.mesh, length)
         x.extend(np.linspace(seg.x0_m, seg.x1_m, n + 1)[1:])
         kinds.extend([seg.kind] * n)
     return np.array(x), kinds

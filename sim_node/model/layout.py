@@ -5,6 +5,7 @@ part is taken as rigid and is not meshed), x = L the free tip. Spacer centres cl
 clamp than half a spacer length would lie inside the clamping block and are rejected.
 """
 import dataclasses
+import math
 
 
 @dataclasses.dataclass(frozen=True)
@@ -17,6 +18,13 @@ class Segment:
     x0_m: float
     x1_m: float
     kind: str
+
+
+def n_elements(mesh, length_m):
+    """Elements of a core segment ``length_m`` long: ``mesh.elements_per_m`` times its length,
+    rounded up, and at least ``mesh.min_elements_per_segment`` (inf when that overflows)."""
+    n = length_m * mesh.elements_per_m
+    return max(mesh.min_elements_per_segment, math.ceil(n) if math.isfinite(n) else n)
 
 
 def patch_spans(cfg, patches=('actuator', 'sensor'), actuator_centre_m=None):

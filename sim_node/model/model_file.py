@@ -14,6 +14,7 @@ import hashlib
 import json
 import pathlib
 import zipfile
+import zlib
 
 import numpy as np
 
@@ -102,52 +103,142 @@ def save_reduced_model(path, model):
 
 
 def load_reduced_model(path):
-    """Read and check a reduced-model file.
+    """Read and check a reduced-model file; never unpickles (``allow_pickle=False``).
 
     Raises
     ------
+    FileNotFoundError
+        If ``path`` does not exist.
     ValueError
-        If the file is not a readable npz, misses a field, has inconsistent shapes,
-        non-finite values, or a source hash that does not match its source config.
+        One line naming the file and the fault: a directory, empty, not an npz (zip) archive,
+        truncated or corrupt, a missing field, a field of the wrong type or shape, non-finite
+        values, inconsistent dimensions, or a source hash that does not match its config.
     """
     path = pathlib.Path(path)
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            raw = {k: data[k] for k in data.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-        raise ValueError(f'{path.name}: not a readable reduced-model file: {exc}') from exc
+    raw = _read_npz(path)
     missing = [k for k in _ARRAYS + _SCALARS + _TEXTS + ('names_json', 'format_version')
                if k not in raw]
     if missing:
-        raise ValueError(f'{path.name}: missing field(s) {", ".join(missing)}')
-    if int(raw['format_version']) != FORMAT_VERSION:
-        raise ValueError(f'{path.name}: format_version {int(raw["format_version"])} '
-                         f'unsupported (expected {FORMAT_VERSION})')
-    names = json.loads(str(raw['names_json']))
+        raise ValueError(f'{path}: missing field(s) {", ".join(missing)}')
+    version = _scalar(path, raw, 'format_version')
+    if version != FORMAT_VERSION:
+        raise ValueError(f'{path}: format_version {version:g} unsupported '
+                         f'(expected {FORMAT_VERSION})')
     model = ReducedModel(
-        **{k: np.asarray(raw[k], dtype=np.float64) for k in _ARRAYS},
-        **{k: float(raw[k]) for k in _SCALARS}, **{k: str(raw[k]) for k in _TEXTS},
-        input_names=tuple(names['inputs']), output_names=tuple(names['outputs']),
-        units=dict(names['units']))
-    _check(path.name, model)
+        **{k: _array(path, raw, k) for k in _ARRAYS},
+        **{k: _scalar(path, raw, k) for k in _SCALARS}, **{k: _text(path, raw, k) for k in _TEXTS},
+        **_names(path, _text(path, raw, 'names_json')))
+    _check(path, model)
     return model
 
 
-def _check(name, m):
+# What reading a damaged archive raises, from zipfile, zlib and numpy's format module.
+_READ_ERRORS = (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error,
+                NotImplementedError, KeyError)
+
+
+def _read_npz(path):
+    """All members of the npz at ``path`` as arrays, or a one-line error saying why not."""
+    if not path.exists():
+        raise FileNotFoundError(f'{path}: no such reduced-model file')
+    if path.is_dir():
+        raise ValueError(f'{path}: is a directory, not a reduced-model file')
+    try:
+        with open(path, 'rb') as fh:
+            head = fh.read(len(_ZIP_MAGIC))
+    except OSError as exc:
+        raise ValueError(f'{path}: cannot read: {exc.strerror or exc}') from None
+    if not head:
+        raise ValueError(f'{path}: not a readable reduced-model file: the file is empty')
+    if head != _ZIP_MAGIC:   # checked here: numpy would try it as a pickle and say so
+        raise ValueError(f'{path}: not a readable reduced-model file: not an npz (zip) '
+                         'archive')
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {k: data[k] for k in data.files}
+    except _READ_ERRORS as exc:
+        detail = ' '.join(str(exc).split()) or type(exc).__name__
+        raise ValueError(f'{path}: not a readable reduced-model file: truncated or corrupt '
+                         f'npz ({detail})') from None
+
+
+_ZIP_MAGIC = b'PK\x03\x04'
+
+
+def _array(path, raw, key):
+    value = raw[key]
+    if value.dtype.kind not in 'iuf':
+        raise ValueError(f'{path}: {key} must be a real numeric array, got dtype {value.dtype}')
+    return value.astype(np.float64)
+
+
+def _scalar(path, raw, key):
+    value = _array(path, raw, key)
+    if value.shape != ():
+        raise ValueError(f'{path}: {key} must be a scalar, got shape {value.shape}')
+    if not np.isfinite(value):
+        raise ValueError(f'{path}: {key} is not finite ({value})')
+    return float(value)
+
+
+def _text(path, raw, key):
+    value = raw[key]
+    if value.dtype.kind != 'U' or value.shape != ():
+        raise ValueError(f'{path}: {key} must be a text scalar, got dtype {value.dtype} '
+                         f'shape {value.shape}')
+    return str(value)
+
+
+def _names(path, text):
+    """input_names, output_names, units from the ``names_json`` field."""
+    try:
+        names = json.loads(text)
+        inputs, outputs, units = names['inputs'], names['outputs'], names['units']
+    except (ValueError, TypeError, KeyError):
+        raise ValueError(f'{path}: names_json must be JSON with inputs, outputs and units') \
+            from None
+    texts = (isinstance(v, list) and len(v) == 2 and all(isinstance(x, str) for x in v)
+             for v in (inputs, outputs))
+    if not all(texts):
+        raise ValueError(f'{path}: names_json needs 2 input and 2 output names (text)')
+    if not isinstance(units, dict) or set(inputs + outputs) - set(units):
+        raise ValueError(f'{path}: names_json units missing for some inputs/outputs')
+    return {'input_names': tuple(inputs), 'output_names': tuple(outputs), 'units': dict(units)}
+
+
+def _check(path, m):
     n = m.A.shape[0] if m.A.ndim == 2 else -1
     if n <= 0 or n % 2:
-        raise ValueError(f'{name}: A must be square of even size 2N, got shape {m.A.shape}')
+        raise ValueError(f'{path}: A must be square of even size 2N, got shape {m.A.shape}')
     shapes = {'A': (n, n), 'B': (n, 2), 'C': (2, n), 'D': (2, 2), 'D_static': (2, 2),
               'static_gain': (2, 2), 'frequencies_hz': (n // 2,), 'damping_ratios': (n // 2,)}
     for key, shape in shapes.items():
         arr = getattr(m, key)
         if arr.shape != shape:
-            raise ValueError(f'{name}: {key} has shape {arr.shape}, expected {shape}')
+            raise ValueError(f'{path}: {key} has shape {arr.shape}, expected {shape} '
+                             f'(N = {n // 2} modes from A)')
         if not np.all(np.isfinite(arr)):
-            raise ValueError(f'{name}: {key} contains non-finite values')
-    if len(m.input_names) != 2 or len(m.output_names) != 2:
-        raise ValueError(f'{name}: expected 2 input and 2 output names')
-    if set(m.input_names + m.output_names) - set(m.units):
-        raise ValueError(f'{name}: units missing for some inputs/outputs')
+            raise ValueError(f'{path}: {key} contains non-finite values')
+    if not np.all(m.frequencies_hz > 0):
+        raise ValueError(f'{path}: frequencies_hz must be > 0, got {m.frequencies_hz}')
+    if not np.all((m.damping_ratios >= 0) & (m.damping_ratios < 1)):
+        raise ValueError(f'{path}: damping_ratios must be in [0, 1), got {m.damping_ratios}')
+    expected = modal_a(2 * np.pi * m.frequencies_hz, m.damping_ratios)
+    if not np.allclose(m.A, expected, rtol=1e-9, atol=0):
+        raise ValueError(f'{path}: A is not the modal matrix of frequencies_hz and '
+                         'damping_ratios')
+    if not np.array_equal(m.D, m.D_static):
+        raise ValueError(f'{path}: D and D_static differ')
+    if m.charge_amplifier_feedback_capacitance_f <= 0 or \
+            m.charge_amplifier_feedback_resistance_ohm <= 0:
+        raise ValueError(f'{path}: charge-amplifier C_f and R_f must be > 0')
     if hashlib.sha256(m.source_config.encode()).hexdigest() != m.source_sha256:
-        raise ValueError(f'{name}: source_sha256 does not match source_config')
+        raise ValueError(f'{path}: source_sha256 does not match source_config')
+
+
+def modal_a(omega_rad_s, damping_ratios):
+    """State matrix [[0, I], [-diag(w^2), -diag(2 zeta w)]] of modal coordinates [eta; eta']."""
+    n = len(omega_rad_s)
+    zero, eye = np.zeros((n, n)), np.eye(n)
+    return np.block([[zero, eye],
+                     [-np.diag(omega_rad_s**2), -np.diag(2 * damping_ratios * omega_rad_s)]])

@@ -1,7 +1,13 @@
-"""PNG plots of the analyses (headless). matplotlib is imported only when a plot is made."""
+"""PNG plots of the analyses (headless). matplotlib is imported only when a plot is made.
+
+Each PNG is written atomically (temporary file, then rename), so a failed plot never leaves a
+partial file or destroys the previous one.
+"""
 import pathlib
 
 import numpy as np
+
+from . import atomic
 
 
 def _figure():
@@ -16,8 +22,10 @@ def _save(plt, fig, out_dir, name):
     out.mkdir(parents=True, exist_ok=True)
     path = out / name
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    try:
+        atomic.write_atomic(path, lambda fh: fig.savefig(fh, format='png', dpi=120))
+    finally:
+        plt.close(fig)
     return path
 
 

@@ -36,11 +36,9 @@ def reduce(cfg, n_modes=DEFAULT_N_MODES, full=None):
     model_file.ReducedModel
     """
     full = plant(cfg) if full is None else full
-    if not 1 <= n_modes <= len(full.omega_rad_s):
-        raise ValueError(f'n_modes must be in 1..{len(full.omega_rad_s)}, got {n_modes}')
+    analysis.check_n_modes(n_modes, len(full.omega_rad_s))
     w, z = full.omega_rad_s[:n_modes], full.damping_ratios[:n_modes]
-    zero, eye = np.zeros((n_modes, n_modes)), np.eye(n_modes)
-    a = np.block([[zero, eye], [-np.diag(w**2), -np.diag(2 * z * w)]])
+    a = model_file.modal_a(w, z)
     b = np.vstack([np.zeros((n_modes, 2)), full.b_modal[:n_modes]])
     c = np.hstack([full.c_modal[:, :n_modes], np.zeros((2, n_modes))])
     d = full.residual(n_modes)
