@@ -22,6 +22,7 @@ PRINTED = 'beam.yaml'
 MODEL = 'beam_model.npz'
 DEFAULT_N_MODES = 5   # sim_node.model.reduce.DEFAULT_N_MODES, not imported: numpy/scipy cost
 MAX_POINTS = 10000    # the full FRF holds points x modes complex values
+MAX_HZ = 1e6          # far above the beam model's range; keeps (2 pi f)^2 finite
 FIT_MISSED = 1        # exit code of a calibration that misses its targets
 
 
@@ -49,8 +50,9 @@ def _positive_hz(text):
         value = float(text)
     except ValueError:
         value = math.nan
-    if not 0 < value < math.inf:
-        raise argparse.ArgumentTypeError(f'must be a finite frequency > 0 Hz, got {text!r}')
+    if not 0 < value <= MAX_HZ:
+        raise argparse.ArgumentTypeError(f'must be a frequency in (0, {MAX_HZ:g}] Hz, '
+                                         f'got {text!r}')
     return value
 
 
@@ -86,7 +88,8 @@ def register(subparsers):
     p.set_defaults(func=_emcc)
     p = sub.add_parser('frf', parents=[calibrated, plot], help='MIMO FRF, full and reduced')
     p.add_argument('--fmin', type=_positive_hz, default=1.0, help='Hz, > 0')
-    p.add_argument('--fmax', type=_positive_hz, default=1000.0, help='Hz, > --fmin')
+    p.add_argument('--fmax', type=_positive_hz, default=1000.0,
+                   help=f'Hz, > --fmin, <= {MAX_HZ:g}')
     p.add_argument('--points', type=_int_at_least(1), default=400, help=f'1..{MAX_POINTS}')
     p.add_argument('--n-modes', type=modes, default=DEFAULT_N_MODES,
                    help='modes of the reduced model')
@@ -146,7 +149,12 @@ def _load(args, default=CALIBRATED):
 def _emit(args, data, text):
     from sim_node.model import report
     if args.json:   # encoded whole first: a failure (NaN) must not leave half a document
-        sys.stdout.write(json.dumps(report.to_json(data), allow_nan=False) + '\n')
+        try:
+            text = json.dumps(report.to_json(data), allow_nan=False)
+        except ValueError:
+            raise ValueError('the result holds non-finite values (NaN or inf); no JSON '
+                             'printed') from None
+        print(text)
     else:
         print(text)
 

@@ -153,13 +153,18 @@ def _read_npz(path):
     if head != _ZIP_MAGIC:   # checked here: numpy would try it as a pickle and say so
         raise ValueError(f'{path}: not a readable reduced-model file: not an npz (zip) '
                          'archive')
+    field = None
     try:
         with np.load(path, allow_pickle=False) as data:
-            return {k: data[k] for k in data.files}
+            raw = {}
+            for field in data.files:
+                raw[field] = data[field]
+            return raw
     except _READ_ERRORS as exc:
         detail = ' '.join(str(exc).split()) or type(exc).__name__
-        raise ValueError(f'{path}: not a readable reduced-model file: truncated or corrupt '
-                         f'npz ({detail})') from None
+        where = f'field {field}' if field else 'truncated or corrupt npz'
+        raise ValueError(f'{path}: not a readable reduced-model file: {where} ({detail})') \
+            from None
 
 
 _ZIP_MAGIC = b'PK\x03\x04'

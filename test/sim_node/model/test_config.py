@@ -153,3 +153,138 @@ def test_coupling_above_one_rejected():
     with pytest.raises(ValueError, match=r'piezo\.d15_m_per_v'):
         _parse(data)
     assert yaml.safe_dump(data)
+
+
+def _one_line_error(data, name='beam.yaml'):
+    """The ValueError of parsing ``data``, checked to be one line starting with the name."""
+    with pytest.raises(ValueError) as info:
+        config.from_dict(data, name=name)
+    message = str(info.value)
+    assert '\n' not in message and message.startswith(f'{name}: '), message
+    return message
+
+
+@pytest.mark.parametrize('path, key, message', [
+    ('beam', 'widht_m', 'beam.widht_m is not a known key (did you mean width_m?)'),
+    ('', 'dampign', 'dampign is not a known key (did you mean damping?)'),
+    ('stack.glue', 'colour', 'stack.glue.colour is not a known key (known: thickness_m, '),
+    ('core', 3, 'core.3 is not a known key'),
+])
+def test_unknown_key_rejected(path, key, message):
+    data = printed_data()
+    node = data
+    for part in filter(None, path.split('.')):
+        node = node[part]
+    node[key] = 1.0
+    assert message in _one_line_error(data)
+
+
+def test_shipped_configs_have_no_unknown_keys():
+    # beam_calibrated.yaml carries its calibration record; it is allowed and not read.
+    assert 'calibration' in yaml.safe_load(CALIBRATED.read_text())
+    for path in (PRINTED, CALIBRATED):
+        config.load(path)
+
+
+@pytest.mark.parametrize('value, message', [
+    (10 ** 400, 'must be a number, got 1000000'),
+    ({'a': 1}, "must be a number, got {'a': 1}"),
+    ('x' * 500, 'must be a number, got ' + repr('x' * 500)[:57] + '...'),
+])
+def test_odd_values_named_in_one_line(value, message):
+    data = printed_data()
+    data['beam']['length_m'] = value
+    assert f'beam.length_m {message}' in _one_line_error(data)
+
+
+def test_huge_mesh_rejected_before_assembly():
+    data = printed_data()
+    data['mesh']['elements_per_m'] = 1e300
+    assert 'mesh gives 2.19e+299 elements, more than the 2000' in _one_line_error(data)
+    data['mesh']['elements_per_m'] = 400.0
+    data['mesh']['min_elements_per_segment'] = 10 ** 6
+    assert 'mesh gives 6e+06 elements' in _one_line_error(data)
+
+
+def test_file_errors_name_the_file(tmp_path):
+    with pytest.raises(FileNotFoundError, match='nope.yaml: no such config file'):
+        config.load(tmp_path / 'nope.yaml')
+    with pytest.raises(ValueError, match='is a directory, not a config file'):
+        config.load(tmp_path)
+    binary = tmp_path / 'b.yaml'
+    binary.write_bytes(b'beam: \xff\n')
+    with pytest.raises(ValueError, match=r'b.yaml: not a UTF-8 text file \(byte 6\)'):
+        config.load(binary)
+
+
+@pytest.mark.parametrize('text, message', [
+    ('a: [1, 2', 'x.yaml: not valid YAML at line 1, column 9: expected'),
+    ('a: b: c', 'x.yaml: not valid YAML at line 1, column 5: mapping values are not allowed'),
+    ('a: "\x07"', 'x.yaml: not valid YAML'),
+    ('a: *missing', 'x.yaml: not valid YAML at line 1, column 4: found undefined alias'),
+])
+def test_yaml_errors_are_one_line(text, message):
+    with pytest.raises(ValueError) as info:
+        config.loads(text, name='x.yaml')
+    assert '\n' not in str(info.value) and str(info.value).startswith(message), info.value
+
+
+YAML_VALUES = st.recursive(
+    st.one_of(st.none(), st.booleans(), st.integers(), st.floats(), st.text(max_size=8)),
+    lambda inner: st.one_of(st.lists(inner, max_size=3),
+                            st.dictionaries(st.text(max_size=6), inner, max_size=3)),
+    max_leaves=6)
+
+
+def _paths(data, prefix=()):
+    for key, value in data.items():
+        yield prefix + (key,)
+        if isinstance(value, dict):
+            yield from _paths(value, prefix + (key,))
+
+
+ALL_PATHS = sorted(_paths(printed_data()))
+
+
+@settings(max_examples=150, deadline=None)
+@given(changes=st.lists(st.tuples(st.sampled_from(ALL_PATHS),
+                                  st.one_of(st.just('delete'), YAML_VALUES)),
+                        min_size=1, max_size=4),
+       extra=st.one_of(st.none(), st.tuples(st.sampled_from([()] + ALL_PATHS),
+                                            st.text(max_size=6), YAML_VALUES)))
+def test_mutated_config_is_parsed_or_one_line_error(changes, extra):
+    """Any field deleted or replaced by any YAML value, any key added anywhere: the loader
+    returns a config or raises one ValueError line that names the file."""
+    data = printed_data()
+    for path, value in changes:
+        node = data
+        for part in path[:-1]:
+            node = node.get(part) if isinstance(node, dict) else None
+        if not isinstance(node, dict):
+            continue
+        if value == 'delete':
+            node.pop(path[-1], None)
+        else:
+            node[path[-1]] = value
+    if extra:
+        node = data
+        for part in extra[0]:
+            node = node.get(part) if isinstance(node, dict) else None
+        if isinstance(node, dict):
+            node[extra[1]] = extra[2]
+    text = yaml.safe_dump(data)
+    try:
+        config.loads(text, name='beam.yaml')
+    except ValueError as exc:
+        assert '\n' not in str(exc) and str(exc).startswith('beam.yaml: '), exc
+
+
+@settings(max_examples=150, deadline=None)
+@given(text=st.one_of(st.text(max_size=200),
+                      st.integers(0, 2000).map(lambda n: PRINTED.read_text()[:n])))
+def test_any_text_is_parsed_or_one_line_error(text):
+    """Random text and every truncation of the shipped YAML: a config or one line."""
+    try:
+        config.loads(text, name='beam.yaml')
+    except ValueError as exc:
+        assert '\n' not in str(exc) and str(exc).startswith('beam.yaml: '), exc
