@@ -23,6 +23,8 @@ def _candidate_share_dirs():
 
 def config_path(name: str) -> pathlib.Path:
     """Return the path of ``config/<name>`` from the first layout that has it."""
+    if not name:
+        raise FileNotFoundError('config file name is empty')
     tried = []
     for share in _candidate_share_dirs():
         path = share / 'config' / name

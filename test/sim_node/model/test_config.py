@@ -229,10 +229,12 @@ def test_yaml_errors_are_one_line(text, message):
     assert '\n' not in str(info.value) and str(info.value).startswith(message), info.value
 
 
+YAML_KEYS = st.one_of(st.text(max_size=6), st.integers(), st.booleans())
 YAML_VALUES = st.recursive(
-    st.one_of(st.none(), st.booleans(), st.integers(), st.floats(), st.text(max_size=8)),
+    st.one_of(st.none(), st.booleans(), st.integers(), st.floats(), st.text(max_size=8),
+              st.sampled_from([10 ** 400, -10 ** 400])),   # beyond the float range
     lambda inner: st.one_of(st.lists(inner, max_size=3),
-                            st.dictionaries(st.text(max_size=6), inner, max_size=3)),
+                            st.dictionaries(YAML_KEYS, inner, max_size=3)),
     max_leaves=6)
 
 
@@ -251,7 +253,7 @@ ALL_PATHS = sorted(_paths(printed_data()))
                                   st.one_of(st.just('delete'), YAML_VALUES)),
                         min_size=1, max_size=4),
        extra=st.one_of(st.none(), st.tuples(st.sampled_from([()] + ALL_PATHS),
-                                            st.text(max_size=6), YAML_VALUES)))
+                                            YAML_KEYS, YAML_VALUES)))
 def test_mutated_config_is_parsed_or_one_line_error(changes, extra):
     """Any field deleted or replaced by any YAML value, any key added anywhere: the loader
     returns a config or raises one ValueError line that names the file."""
