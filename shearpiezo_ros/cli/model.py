@@ -4,8 +4,8 @@ Subcommands: modes, shear-strain, emcc, frf, reduce, calibrate. Common options: 
 (default: the calibrated config; calibrate defaults to the printed beam.yaml), --json (JSON on
 stdout, SI units); the analyses also take --plot DIR (PNGs).
 
-Bad input of any kind is one line on stderr naming the option, field or file, and exit code 2;
-nothing is written then. ``reduce`` and ``calibrate`` write atomically and never overwrite the
+Bad input of any kind is one line on stderr naming the option, field or file, and exit code 2
+(1: a calibration that misses its targets); nothing is written then. ``reduce`` and ``calibrate`` write atomically and never overwrite the
 package's installed config unless ``--output`` names it.
 """
 import argparse
@@ -104,7 +104,8 @@ def register(subparsers):
     p.set_defaults(func=_reduce)
     p = sub.add_parser('calibrate', parents=[printed], help='fit parameters to modal data')
     p.add_argument('--fit', action='append', metavar='KEY:LO:HI',
-                   help='parameter to fit with bounds (default core.foam.shear_modulus_pa:1e4:1e8)')
+                   help='parameter to fit with bounds '
+                   '(default core.foam.shear_modulus_pa:1e4:1e8)')
     p.add_argument('--target', action='append', metavar='MODE=HZ',
                    help='target frequency (default 1=29.5)')
     p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',

@@ -13,8 +13,6 @@ import dataclasses
 import hashlib
 import json
 import pathlib
-import zipfile
-import zlib
 
 import numpy as np
 
@@ -132,9 +130,7 @@ def load_reduced_model(path):
     return model
 
 
-# What reading a damaged archive raises, from zipfile, zlib and numpy's format module.
-_READ_ERRORS = (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error,
-                NotImplementedError, KeyError)
+_ZIP_MAGIC = b'PK\x03\x04'   # a local file header: every npz starts with one
 
 
 def _read_npz(path):
@@ -160,14 +156,14 @@ def _read_npz(path):
             for field in data.files:
                 raw[field] = data[field]
             return raw
-    except _READ_ERRORS as exc:
-        detail = ' '.join(str(exc).split()) or type(exc).__name__
-        where = f'field {field}' if field else 'truncated or corrupt npz'
-        raise ValueError(f'{path}: not a readable reduced-model file: {where} ({detail})') \
-            from None
-
-
-_ZIP_MAGIC = b'PK\x03\x04'
+    except Exception as exc:   # noqa: BLE001 - damaged input: zipfile, zlib and numpy's header
+        # parser raise an open set (BadZipFile, zlib.error, EOFError, RuntimeError for a set
+        # 'encrypted' flag, tokenize.TokenError, ...); every one means "not a readable file".
+        where = f'field {field!r}' if field else 'truncated or corrupt npz'
+        message = f'{where} ({exc})' if str(exc) else f'{where} ({type(exc).__name__})'
+        # One line: member names and zipfile's messages come from the file and may hold '\n'.
+        raise ValueError(f'{path}: not a readable reduced-model file: '
+                         f'{" ".join(message.split())}') from None
 
 
 def _array(path, raw, key):

@@ -42,7 +42,8 @@ def cfg_dir(tmp_path_factory):
         data['mesh']['elements_per_m'] = 100.0
         (d / name).write_text(yaml.safe_dump(data, sort_keys=False))
     text = (CONFIG_DIR / 'beam.yaml').read_text()
-    (d / 'typo.yaml').write_text(text.replace('  width_m: 0.025\nfacing', '  widht_m: 0.025\nfacing'))
+    (d / 'typo.yaml').write_text(text.replace('  width_m: 0.025\nfacing',
+                                              '  widht_m: 0.025\nfacing'))
     (d / 'malformed.yaml').write_text('beam:\n  length_m: [0.2\n')
     (d / 'binary.yaml').write_bytes(b'\xff\xfe\x00garbage')
     return d
@@ -317,3 +318,9 @@ def test_any_arguments_give_success_or_one_line(case, tiny, capsys):
         assert list(out_dir.iterdir()) == [], argv   # nothing written on error
     for path in out_dir.iterdir():
         path.unlink()
+
+
+def test_cli_default_mode_count_is_the_reduction_default():
+    from shearpiezo_ros.cli import model as cli
+    from sim_node.model import reduce
+    assert cli.DEFAULT_N_MODES == reduce.DEFAULT_N_MODES

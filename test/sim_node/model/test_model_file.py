@@ -143,7 +143,7 @@ class _Marker:
 def test_pickled_field_is_never_unpickled(tmp_path, rm):
     marker = tmp_path / 'unpickled'
     path = _tampered(tmp_path, rm, A=np.array([_Marker(marker)], dtype=object))
-    assert 'field A (Object arrays cannot be loaded' in _one_line_error(path)
+    assert "field 'A' (Object arrays cannot be loaded" in _one_line_error(path)
     assert not marker.exists()
 
 
@@ -186,7 +186,7 @@ def _load_bytes(tmp_path_factory, content):
         return None
 
 
-@settings(max_examples=60, deadline=None,
+@settings(max_examples=150, deadline=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(data=st.data())
 def test_damaged_files_never_escape_as_tracebacks(tmp_path_factory, good_bytes, data):
@@ -196,10 +196,13 @@ def test_damaged_files_never_escape_as_tracebacks(tmp_path_factory, good_bytes, 
         content = data.draw(st.binary(max_size=2000))
     elif kind == 'truncate':
         content = good_bytes[:data.draw(st.integers(0, len(good_bytes) - 1))]
-    else:
-        at = data.draw(st.integers(0, len(good_bytes) - 1))
-        flip = data.draw(st.integers(1, 255))
-        content = good_bytes[:at] + bytes([good_bytes[at] ^ flip]) + good_bytes[at + 1:]
+    else:   # a few bytes replaced anywhere (headers, directory, data)
+        content = bytearray(good_bytes)
+        for at, byte in data.draw(st.lists(st.tuples(st.integers(0, len(content) - 1),
+                                                     st.integers(0, 255)),
+                                           min_size=1, max_size=6)):
+            content[at] = byte
+        content = bytes(content)
     model = _load_bytes(tmp_path_factory, content)
     if kind != 'flip':
         assert model is None
