@@ -1,0 +1,222 @@
+"""Every command the README shows runs as written, from the installed executables.
+
+The README's ``sh`` blocks are the source. Each command line in them (continuations joined,
+comments dropped) must have an entry in ``COMMANDS`` below, and every entry must still be in
+the README, so an example cannot change or appear without a test running it. Each entry is
+run as typed, by bash, in a scratch directory with the venv's bin/ first on PATH (what
+``source .venv/bin/activate`` gives), and a bad-input variant of it must fail with one line
+on stderr and a non-zero exit, never a traceback.
+
+Commands that need the graph run against the graph that the README's own ``shearpiezo graph
+up`` line starts, in the order the README lists them. A few commands cannot run inside the
+suite (``make test`` is the suite); their entries name what covers them instead.
+"""
+import os
+import pathlib
+import re
+import shlex
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from harness.processes import wait_until
+
+REPO = pathlib.Path(__file__).resolve().parents[2]
+BIN = pathlib.Path(sys.executable).parent
+
+
+def readme_commands(text=None):
+    """The command lines of the README's sh blocks, in order."""
+    text = (REPO / 'README.md').read_text() if text is None else text
+    commands = []
+    for block in re.findall(r'```sh\n(.*?)```', text, flags=re.S):
+        joined = re.sub(r'\\\n\s*', ' ', block)
+        for line in joined.splitlines():
+            command = re.sub(r'(^|\s)#.*$', '', line).strip()
+            if command and not command.startswith(('source ', 'export ')):
+                commands.append(re.sub(r'\s+', ' ', command))
+    return commands
+
+
+class Run:
+    """Run as typed; expect ``exit`` and, for the ``bad`` variant, one line and non-zero."""
+
+    def __init__(self, bad, exit=0, timeout=300, files=()):
+        self.bad, self.exit, self.timeout, self.files = bad, exit, timeout, files
+
+
+class WithGraph(Run):
+    """Run while the README's ``graph up`` runs; ``expect_out``: a regex for stdout."""
+
+    def __init__(self, bad, exit=0, expect_out=None):
+        super().__init__(bad, exit, timeout=60)
+        self.expect_out = expect_out
+
+
+class Background:
+    """Long-running: started, seen working, stopped by SIGINT within 2 s with exit 0."""
+
+    def __init__(self, bad, ready):
+        self.bad, self.ready = bad, ready
+
+
+class Elsewhere:
+    """Cannot run inside the suite; ``covered_by`` names what runs it."""
+
+    def __init__(self, covered_by):
+        self.covered_by = covered_by
+
+
+COMMANDS = {}
+
+
+def environment(tmp_path):
+    env = dict(os.environ)
+    env['PATH'] = f'{BIN}{os.pathsep}{env["PATH"]}'
+    env['VIRTUAL_ENV'] = str(BIN.parent)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env['MPLBACKEND'] = 'Agg'
+    return env
+
+
+def run(command, cwd, env, timeout):
+    return subprocess.run(['bash', '-c', command], cwd=cwd, env=env, capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def assert_one_line_error(result, command):
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert result.returncode != 0, f'{command!r} was accepted:\n{result.stdout}'
+    assert 'Traceback' not in result.stderr, f'{command!r}:\n{result.stderr}'
+    assert len(lines) == 1, f'{command!r} gave {len(lines)} lines:\n{result.stderr}'
+
+
+def test_every_readme_command_has_a_test_and_every_test_a_command():
+    shown = readme_commands()
+    missing = [c for c in shown if c not in COMMANDS]
+    stale = [c for c in COMMANDS if c not in shown]
+    assert not missing, f'README commands no test runs: {missing}'
+    assert not stale, f'tests of commands the README no longer shows: {stale}'
+
+
+def test_the_readme_parser_joins_continuations_and_drops_comments():
+    text = ('```sh\nsource .venv/bin/activate\nexport A=1\nfoo --x 1 \\\n    --y 2   # why\n'
+            '# a comment\nbar\n```\n```python\nnot_a_command\n```\n')
+    assert readme_commands(text) == ['foo --x 1 --y 2', 'bar']
+
+
+PLAIN = [c for c, spec in COMMANDS.items() if type(spec) is Run]
+
+
+@pytest.mark.parametrize('command', PLAIN)
+def test_readme_command_runs_as_written(command, tmp_path):
+    spec, env = COMMANDS[command], environment(tmp_path)
+    result = run(command, tmp_path, env, spec.timeout)
+    assert result.returncode == spec.exit, f'{command!r}:\n{result.stdout}\n{result.stderr}'
+    assert 'Traceback' not in result.stderr, result.stderr
+    for name in spec.files:
+        assert (tmp_path / name).exists(), f'{command!r} did not write {name}'
+
+
+@pytest.mark.parametrize('command', [c for c, s in COMMANDS.items()
+                                     if not isinstance(s, Elsewhere)])
+def test_readme_command_with_bad_input_gives_one_line(command, tmp_path):
+    bad = COMMANDS[command].bad
+    result = run(bad, tmp_path, environment(tmp_path), 120)
+    assert_one_line_error(result, bad)
+
+
+@pytest.mark.parametrize('command', [c for c, s in COMMANDS.items()
+                                     if isinstance(s, Elsewhere)])
+def test_readme_command_covered_elsewhere_exists(command):
+    """The named cover (a test file or CI's script) exists and mentions the command."""
+    path, _, needle = COMMANDS[command].covered_by.partition('::')
+    assert needle in (REPO / path).read_text(), COMMANDS[command].covered_by
+
+
+def start(command, cwd, env):
+    return subprocess.Popen(['bash', '-c', f'exec {command}'], cwd=cwd, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+
+
+def stop_within(proc, seconds):
+    """SIGINT ``proc``; the exit code and the seconds it took (SIGKILL after ``seconds``)."""
+    started = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)
+    try:
+        proc.wait(seconds)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        return None, seconds
+    return proc.returncode, time.monotonic() - started
+
+
+def descendants_alive(pid):
+    """PIDs of processes whose session is ``pid`` (the command's children)."""
+    alive = []
+    for stat in pathlib.Path('/proc').glob('[0-9]*/stat'):
+        try:
+            fields = stat.read_text().rsplit(')', 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[3]) == pid and fields[0] != 'Z':  # field 6 of stat: the session
+            alive.append(int(stat.parent.name))
+    return alive
+
+
+@pytest.mark.parametrize('command', [c for c, s in COMMANDS.items()
+                                     if isinstance(s, Background)])
+def test_readme_background_command_stops_on_ctrl_c(command, tmp_path):
+    spec, env = COMMANDS[command], environment(tmp_path)
+    proc = start(command, tmp_path, env)
+    try:
+        wait_until(lambda: spec.ready(env, tmp_path) or proc.poll() is not None, 120,
+                   interval=0.5, what=f'{command!r} working')
+        assert proc.poll() is None, proc.communicate()
+        code, took = stop_within(proc, 2.0)
+        assert code == 0, f'{command!r} exit {code} after SIGINT: {proc.communicate()}'
+        wait_until(lambda: not descendants_alive(proc.pid), 2.0, what='its children gone')
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+
+
+def test_readme_graph_session_as_written(tmp_path):
+    """The README's tuning session: `graph up`, then each command of the other shell."""
+    env = environment(tmp_path)
+    up = next(c for c, s in COMMANDS.items() if isinstance(s, Background) and
+              s.ready is graph_ready)
+    proc = start(up, tmp_path, env)
+    try:
+        wait_until(lambda: graph_ready(env, tmp_path) or proc.poll() is not None, 120,
+                   interval=0.5, what='the graph up')
+        for command, spec in COMMANDS.items():
+            if not isinstance(spec, WithGraph):
+                continue
+            result = run(command, tmp_path, env, spec.timeout)
+            assert result.returncode == spec.exit, (command, result.stdout, result.stderr)
+            assert 'Traceback' not in result.stderr, result.stderr
+            if spec.exit:
+                assert_one_line_error(result, command)
+            if spec.expect_out:
+                assert re.search(spec.expect_out, result.stdout), (command, result.stdout)
+        code, _ = stop_within(proc, 2.0)
+        assert code == 0, proc.communicate()
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+
+
+def graph_ready(env, cwd):
+    """The graph answers parameter calls (the commands of the README's other shell)."""
+    return run('shearpiezo param get /sim_node sample_rate_hz --timeout 2', cwd, env,
+               30).returncode == 0
+
+
+def _quote(*words):
+    return ' '.join(shlex.quote(w) for w in words)
