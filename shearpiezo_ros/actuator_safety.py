@@ -16,7 +16,7 @@ bounds, the one closest to the limited target. The previous output is such a cod
 choice always exists; the bounds are checked with the same floating-point expressions a
 caller would use (``abs(v) <= limit``, ``abs(v - previous) <= max_step``).
 
-Every path to 0 V (disarm, e-stop, watchdog) is a ramp at the slew rate: a voltage step on a
+Every path to 0 V (disarm, e-stop, fault, watchdog) is a ramp at the slew rate: a voltage step on a
 piezo is itself a hazard (current spike, mechanical shock), so there is no "hard zero".
 """
 import dataclasses
@@ -33,6 +33,7 @@ class ArmState(enum.Enum):
     DISARMED = 'disarmed'  #: target 0 V, commands ignored; the initial state
     ARMED = 'armed'  #: commands accepted (within limits)
     ESTOP = 'estop'  #: latched emergency stop: target 0 V until arm() succeeds
+    FAULT = 'fault'  #: latched fault (e.g. the scan clock went back): 0 V until arm()
 
 
 def _check_positive(name, value):
@@ -129,6 +130,8 @@ class ActuatorStatus:
     slew_limited_samples: int  #: ticks whose (limited) target was beyond one slew step
     watchdog_trips: int
     emergency_stops: int
+    faults: int
+    fault_reason: str  #: why the last fault was latched ('' if none)
 
 
 # Operator settings that may change while running; the hardware description may not.
@@ -157,13 +160,15 @@ class ActuatorSafety:
     State machine:
 
     * Starts DISARMED with 0 V applied.
-    * :meth:`arm` moves DISARMED or ESTOP to ARMED, but only once the output is back at
+    * :meth:`arm` moves DISARMED, ESTOP or FAULT to ARMED, but only once the output is back at
       0 V (it returns False while a ramp-down is in progress, and the caller retries). So
       an e-stop cannot be cleared while the actuator is still energised, and arming always
       starts from a known 0 V with target 0 V until the first fresh command.
-    * :meth:`disarm` moves ARMED to DISARMED; in ESTOP it does nothing (only arm() clears
-      the latch).
+    * :meth:`disarm` moves ARMED to DISARMED; in ESTOP or FAULT it does nothing (only
+      arm() clears the latch).
     * :meth:`emergency_stop` latches ESTOP from any state.
+    * :meth:`fault` latches FAULT from any state: the same ramp as an e-stop, raised by the
+      driver itself (a scan clock that went back or stopped), with the reason kept.
     * Leaving ARMED sets the target to 0 V; the output ramps there at the slew rate.
 
     Watchdog (ARMED only): a valid command is held for ``watchdog_periods`` ticks. If no
@@ -188,9 +193,10 @@ class ActuatorSafety:
         self._target_v = 0.0
         self._periods_since_command = 0
         self._watchdog_tripped = False
+        self._fault_reason = ''
         self._counts = dict(ticks=0, rejected_commands=0, ignored_commands=0,
                             voltage_limited_samples=0, slew_limited_samples=0,
-                            watchdog_trips=0, emergency_stops=0)
+                            watchdog_trips=0, emergency_stops=0, faults=0)
 
     # ----------------------------------------------------------------- configuration
     @property
@@ -282,7 +288,7 @@ class ActuatorSafety:
         return True
 
     def disarm(self):
-        """Stop accepting commands and ramp to 0 V. No effect in ESTOP (latched)."""
+        """Stop accepting commands and ramp to 0 V. No effect in ESTOP or FAULT (latched)."""
         if self._state is ArmState.ARMED:
             self._state = ArmState.DISARMED
             self._target_v = 0.0
@@ -292,6 +298,19 @@ class ActuatorSafety:
         self._state = ArmState.ESTOP
         self._target_v = 0.0
         self._counts['emergency_stops'] += 1
+
+    def fault(self, reason):
+        """Latch FAULT from any state and ramp to 0 V at the slew rate.
+
+        Parameters
+        ----------
+        reason : str
+            What went wrong, kept for diagnostics (:attr:`ActuatorStatus.fault_reason`).
+        """
+        self._state = ArmState.FAULT
+        self._target_v = 0.0
+        self._fault_reason = str(reason)
+        self._counts['faults'] += 1
 
     # ---------------------------------------------------------------- control path
     def command(self, target_v):
@@ -418,4 +437,5 @@ class ActuatorSafety:
         return ActuatorStatus(
             state=self._state, watchdog_tripped=self._watchdog_tripped,
             applied_v=self.applied_v, dac_code=self._code, target_v=self._target_v,
-            effective_limit_v=self._limits.effective_limit_v, **self._counts)
+            effective_limit_v=self._limits.effective_limit_v,
+            fault_reason=self._fault_reason, **self._counts)

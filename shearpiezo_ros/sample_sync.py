@@ -2,38 +2,90 @@
 
 The driver answers sample k (stamped t_k) by ticking its safety core exactly once:
 * when the controller's command stamped t_k arrives: apply it, tick, answer t_k (its scan
-  tick may still be on its way: the command proves the sample exists);
+  tick may still be on its way: in lockstep the command proves the sample exists);
 * when the scan tick of t_{k+1} arrives and t_k was not answered (the controller is late or
   dead): tick without a command, answer t_k late; the safety core's watchdog counts these.
 Stamps answered only ever increase, so each sample is ticked at most once and the slew
 limit per tick is a slew limit per sample period. A command for an answered sample is late
 and dropped.
+
+The scan clock is the only authority on which samples exist. A command stamped more than
+``max_lead_ns`` beyond the newest scan tick (a tool stamping with wall-clock time, a clock
+of another run) is for no sample and is rejected: accepting it would mark every later
+sample as answered and stop the ticks. A scan tick older than the newest one means the
+clock restarted or jumped back: the ticker reports it, forgets the old clock and follows
+the new one, so ticks go on.
 """
 
 
 class SampleTicker:
-    """Decide when to tick. Stamps are integer nanoseconds; ``tick(stamp, command_or_None)``."""
+    """Decide when to tick. Stamps are integer nanoseconds; ``tick(stamp, command_or_None)``.
 
-    def __init__(self, tick):
+    Parameters
+    ----------
+    tick : callable
+        ``tick(stamp_ns, command_or_None)``, called once per sample answered.
+    max_lead_ns : int
+        How far [ns] a command may be stamped beyond the newest scan tick (the scan tick of
+        its sample still in flight), >= 0.
+    on_clock_jump : callable or None
+        ``on_clock_jump(old_stamp_ns, new_stamp_ns)``, called when a scan tick is older than
+        the newest one, before the new clock's first sample is waited for.
+    """
+
+    def __init__(self, tick, max_lead_ns, on_clock_jump=None):
         self._tick = tick
+        self._max_lead_ns = max_lead_ns
+        self._on_clock_jump = on_clock_jump or (lambda old, new: None)
         self._pending = None  # the ticked-in sample not answered yet
         self._answered = -1
+        self._clock = None  # newest scan tick of the present clock
+        self._early = None  # (stamp, value): a command that came before any scan tick
+        self.clock_ticks = 0  #: scan ticks received (the driver's wall-time watchdog reads it)
+        self.late_commands = 0  #: commands for a sample already answered
+        self.unknown_commands = 0  #: commands for a sample the scan clock has not announced
+        self.clock_jumps = 0  #: scan ticks older than the newest one
 
     @property
     def last_answered(self):
         """Stamp of the last sample answered (-1 before the first)."""
         return self._answered
 
+    @property
+    def newest_clock(self):
+        """Stamp of the newest scan tick of the present clock (None before the first)."""
+        return self._clock
+
     def on_clock(self, stamp):
-        if stamp <= self._answered or (self._pending is not None and stamp <= self._pending):
-            return  # answered, already waited for, or older than the one waited for
+        self.clock_ticks += 1
+        clock = self._clock
+        if clock is not None and stamp <= clock:
+            if stamp < clock:
+                self._jump(clock, stamp)
+            return  # a duplicate, or the new clock's first tick, now waited for
+        self._clock = stamp
+        if stamp <= self._answered:
+            return  # answered already by its command
         if self._pending is not None:
             self._answer(self._pending, None)  # the next tick came and its command did not
         self._pending = stamp
+        if clock is None and self._early is not None:
+            early, self._early = self._early, None
+            if early[0] >= stamp:
+                self.on_command(*early)
+            else:
+                self.late_commands += 1  # for a sample before the clock's first
 
     def on_command(self, stamp, value):
         if stamp <= self._answered:
+            self.late_commands += 1
             return  # its sample was answered already
+        if self._clock is None:
+            self._early = (stamp, value)  # the first scan tick will say if it exists
+            return
+        if stamp > self._clock + self._max_lead_ns:
+            self.unknown_commands += 1
+            return
         if self._pending is not None and self._pending < stamp:
             self._answer(self._pending, None)  # that sample's command never came
         self._answer(stamp, value)
@@ -43,3 +95,100 @@ class SampleTicker:
         if self._pending is not None and self._pending <= stamp:
             self._pending = None
         self._tick(stamp, value)
+
+    def _jump(self, old, new):
+        """Follow a clock that went back: its samples are new, the old pending one is moot."""
+        self.clock_jumps += 1
+        self._on_clock_jump(old, new)
+        self._clock, self._answered, self._pending = new, new - 1, new
+
+
+class ScanWatchdog:
+    """Wall-time watchdog of the scan clock: has no scan tick come for ``timeout_s``?
+
+    Polled from a steady timer with the count of scan ticks so far, so the per-sample path
+    pays nothing. It starts with the first scan tick (a driver started before its clock is
+    not in fault). A poll that comes late, more than ``timeout_s / 2`` after the one before,
+    only notes the time: the process itself was stalled (load, swap), and scan ticks queued
+    meanwhile get handled before the next poll decides.
+
+    Parameters
+    ----------
+    timeout_s : float
+        Wall time [s] without a scan tick before :meth:`poll` reports the clock lost, > 0.
+    """
+
+    def __init__(self, timeout_s):
+        self.timeout_s = timeout_s
+        self._ticks = 0
+        self._seen_s = self._polled_s = None
+        self.lost = False  #: no scan tick for timeout_s (until the next one)
+        self.losses = 0  #: times the scan clock was lost
+
+    def poll(self, now_s, ticks):
+        """Note the time ``now_s`` [s, steady] and the scan ticks so far.
+
+        Returns
+        -------
+        bool
+            True once per loss of the scan clock, at the poll that finds it lost.
+        """
+        awake = self._polled_s is not None and now_s - self._polled_s <= self.timeout_s / 2
+        self._polled_s = now_s
+        if ticks != self._ticks:
+            self._ticks, self._seen_s, self.lost = ticks, now_s, False
+            return False
+        if self._seen_s is None or self.lost or not awake \
+                or now_s - self._seen_s <= self.timeout_s:
+            return False
+        self.lost = True
+        self.losses += 1
+        return True
+
+
+class DriverCore:
+    """The actuator driver without ROS: a safety core ticked once per sample.
+
+    Parameters
+    ----------
+    safety : shearpiezo_ros.actuator_safety.ActuatorSafety
+        The safety core (``command``, ``tick``, ``fault``).
+    period_ns : int
+        Sample period [ns]; a command may lead the newest scan tick by
+        ``max_lead_periods`` of these.
+    publish : callable
+        ``publish(applied_v, stamp_ns)``, once per tick: the answer for that sample.
+    max_lead_periods : int
+        See :class:`SampleTicker` (``max_lead_ns``).
+    on_fault : callable or None
+        ``on_fault(reason)`` when the scan clock goes back and the fault is latched.
+
+    Notes
+    -----
+    Feed scan ticks to :meth:`on_clock` and commands to :meth:`on_command`. A scan clock
+    that goes back latches the safety core's fault: the output ramps to 0 V on the new
+    clock's ticks and stays there until re-armed.
+    """
+
+    def __init__(self, safety, period_ns, publish, max_lead_periods, on_fault=None):
+        self.safety = safety
+        self.period_ns = period_ns
+        self._publish = publish
+        self._on_fault = on_fault or (lambda reason: None)
+        self.ticker = SampleTicker(self.tick, max_lead_periods * period_ns, self._clock_went_back)
+        self.on_clock = self.ticker.on_clock
+        self.on_command = self.ticker.on_command
+
+    def tick(self, stamp_ns, command_v):
+        """Apply ``command_v`` (None: none came) and answer sample ``stamp_ns``."""
+        if command_v is not None:
+            self.safety.command(command_v)
+        self._publish(self.safety.tick(), stamp_ns)
+
+    def fault(self, reason):
+        """Latch the safety core's fault (ramp to 0 V, re-arm to clear)."""
+        self._on_fault(reason)
+        self.safety.fault(reason)
+
+    def _clock_went_back(self, old_ns, new_ns):
+        self.fault(f'scan clock went back from {old_ns * 1e-9:.6f} s to {new_ns * 1e-9:.6f} s')

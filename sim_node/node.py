@@ -6,6 +6,8 @@ acceleration, the true tip displacement and, every ``clock_decimation`` samples,
 (every node's sim time). Real-time mode steps on a
 wall-clock timer; lockstep mode steps as soon as the loop has answered the current sample
 (or after ``lockstep_timeout_s``, counted as a deadline miss), so runs are deterministic.
+The beam holds the driver's answers through a model of the DAQ's output watchdog: a driver
+that stops answering for ``daq_watchdog_periods`` samples leaves 0 V on the beam.
 """
 import math
 import time
@@ -16,7 +18,11 @@ from shearpiezo_ros import cdr, model_defaults, topics
 from shearpiezo_ros.analysis import LatencyHistogram
 from shearpiezo_ros.nodes.common import RateMeter, RigNode, main_for
 from sim_node.disturbance import DisturbanceSpec
-from sim_node.rig_sim import SimulatedRig
+from sim_node.rig_sim import DaqOutputWatchdog, SimulatedRig
+
+# A real-time run that misses more of its deadlines than this is not real time any more.
+MAX_MISS_FRACTION = 0.01
+MIN_SAMPLES_JUDGED = 100
 
 # ROS parameter 'disturbance.<field>' <-> DisturbanceSpec field; 0 has a meaning for two.
 DISTURBANCE_DEFAULTS = {
@@ -52,6 +58,9 @@ class SimNode(RigNode):
                      bounds=(0.0, 60.0))
         self.declare('clock_decimation', 10, 'publish /clock every N samples (node clocks '
                      'then advance in steps of N periods)', read_only=True, bounds=(1, 100000))
+        self.declare('daq_watchdog_periods', 1000, 'the DAQ holds the driver\'s last answer '
+                     'this many periods at most, then 0 V until the driver answers 0 V',
+                     bounds=(1, 10_000_000))
         self.declare('duration_s', 0.0, 'simulated seconds to run, then exit (0: forever)',
                      bounds=(0.0, 1e9))
         for field, default in DISTURBANCE_DEFAULTS.items():
@@ -62,8 +71,9 @@ class SimNode(RigNode):
         self.period_ns = round(1e9 / v['sample_rate_hz'])
         self.lockstep = v['lockstep']
         self.clock_decimation = v['clock_decimation']
+        self.daq = DaqOutputWatchdog(v['daq_watchdog_periods'])
         self.apply(v)
-        self.latest_answer_v = 0.0
+        self._miss_reported = False
         self.answered = False
         self.deadline_misses = 0
         self.latency = LatencyHistogram()  # sample sent -> answer received in time
@@ -89,6 +99,7 @@ class SimNode(RigNode):
         self.duration_s = values['duration_s']
         self.timeout_s = values['lockstep_timeout_s']
         self.start_delay_s = values['start_delay_s']
+        self.daq.periods = values['daq_watchdog_periods']
 
     def _disturbance_spec(self, values):
         fields = {f: values[f'disturbance.{f}'] for f in DISTURBANCE_DEFAULTS}
@@ -135,7 +146,7 @@ class SimNode(RigNode):
         if not self.answered:
             self.deadline_misses += 1
         served = self._sample
-        self.rig.advance(self.latest_answer_v)
+        self.rig.advance(self.daq.output())
         self.rate.tick()
         finished = self.duration_s and self.rig.time_s >= self.duration_s
         if not finished:
@@ -147,10 +158,11 @@ class SimNode(RigNode):
             self.get_logger().info(
                 f'finished: {self.rig.k} samples in {wall_s:.3f} s wall '
                 f'({self.rig.k / wall_s:.0f} samples/s), {self.deadline_misses} deadline misses')
+            self._report_misses()
             self.finished.set_result(True)
 
     def _on_applied(self, stamp_ns, applied_v, _):
-        self.latest_answer_v = applied_v
+        self.daq.write(applied_v)
         if self._sent_at is None or stamp_ns != self.rig.k * self.period_ns:
             return  # a late answer (its sample was already stepped) or before the start
         self.answered = True
@@ -176,12 +188,41 @@ class SimNode(RigNode):
             self._advance()
 
     # -- diagnostics -----------------------------------------------------------------
+    def _too_many_misses(self):
+        """Real time only: a lockstep miss is a timeout, and the run stays deterministic."""
+        return (not self.lockstep and self.rig.k >= MIN_SAMPLES_JUDGED
+                and self.deadline_misses > MAX_MISS_FRACTION * self.rig.k)
+
+    def _report_misses(self):
+        """Say once, loudly, that a real-time run is not keeping up."""
+        if self._miss_reported or not self._too_many_misses():
+            return
+        self._miss_reported = True
+        self.get_logger().error(
+            f'real-time run is not real time: {self.deadline_misses} of {self.rig.k} deadlines '
+            f'missed ({100 * self.deadline_misses / self.rig.k:.1f} %, more than '
+            f'{100 * MAX_MISS_FRACTION:.0f} %) at {self.rig.k / self._run_wall_s():.0f} '
+            f'samples/s for {self.rig.sample_rate_hz:.0f} Hz; use lockstep for results')
+
+    def _run_wall_s(self):
+        return max(time.monotonic() - self._started_at, 1e-9)
+
     def _status(self):
         values = {'rate_hz': f'{self.rate.rate_hz():.1f}', 'sample': self.rig.k,
-                  'sim_time_s': f'{self.rig.time_s:.4f}', 'deadline_misses': self.deadline_misses}
+                  'sim_time_s': f'{self.rig.time_s:.4f}', 'deadline_misses': self.deadline_misses,
+                  'deadline_miss_fraction': f'{self.deadline_misses / max(self.rig.k, 1):.4f}',
+                  'held_voltage_v': self.rig.held_voltage_v,
+                  'daq_watchdog_tripped': self.daq.tripped, 'daq_watchdog_trips': self.daq.trips}
         if self.latency.count:
             values.update({f'latency_p{q}_s': f'{self.latency.percentile(q):.6f}'
                            for q in (50, 99)})
+        self._report_misses()
+        if self.daq.tripped:
+            return (DiagnosticStatus.ERROR, f'DAQ watchdog: no answer from the driver for '
+                    f'{self.daq.periods} periods, 0 V on the beam', values)
+        if self._too_many_misses():
+            return (DiagnosticStatus.ERROR, f'not real time: {self.deadline_misses} deadline '
+                    f'misses of {self.rig.k}', values)
         level = DiagnosticStatus.WARN if self.deadline_misses else DiagnosticStatus.OK
         return level, f'{self.deadline_misses} deadline misses', values
 

@@ -66,3 +66,44 @@ class SimulatedRig:
         self.beam.advance((self._base, self.held_voltage_v))
         self.k += 1
         self._base = self.disturbance.value(self.k)
+
+
+class DaqOutputWatchdog:
+    """The DAQ's output watchdog (NI 9264): a driver that stops updating gets 0 V.
+
+    The DAQ holds the last voltage written; if no update comes for ``periods`` sample
+    periods, it switches the output to 0 V (a step, as the hardware does) and keeps it
+    there until an update of exactly 0 V: the driver is back at rest (re-armed after a
+    ramp, or restarted), so the output never steps back up to a stale voltage.
+    The watchdog starts with the first update.
+
+    Parameters
+    ----------
+    periods : int
+        Sample periods an update is held at most, >= 1.
+    """
+
+    def __init__(self, periods):
+        self.periods = periods
+        self.written_v = 0.0  #: the last update [V]
+        self.held = None  #: periods the last update has been held (None before the first)
+        self.tripped = False
+        self.trips = 0
+
+    def write(self, volts):
+        """An update from the driver: ``volts`` [V] at the actuator."""
+        self.written_v = volts
+        self.held = 0
+        if self.tripped and volts == 0.0:
+            self.tripped = False
+
+    def output(self):
+        """The voltage the DAQ holds over the next sample period [V]."""
+        if self.held is None:
+            return 0.0
+        self.held += 1
+        if self.held > self.periods and not self.tripped:
+            self.tripped = True
+            self.trips += 1
+        return 0.0 if self.tripped else self.written_v
+
