@@ -13,8 +13,10 @@ The scan clock is the only authority on which samples exist. A command stamped m
 ``max_lead_ns`` beyond the newest scan tick (a tool stamping with wall-clock time, a clock
 of another run) is for no sample and is rejected: accepting it would mark every later
 sample as answered and stop the ticks. A scan tick older than the newest one means the
-clock restarted or jumped back: the ticker reports it, forgets the old clock and follows
-the new one, so ticks go on.
+clock restarted or jumped back; more scan ticks between two answers than a command can
+lead by means ticks closer than a period (a second clock, a broken one). Either is a clock
+fault: the ticker reports it, answers that tick at once and follows the clock from there,
+so ticks go on whatever the clock does. A repeated scan tick is a duplicate, not a sample.
 """
 
 
@@ -28,23 +30,27 @@ class SampleTicker:
     max_lead_ns : int
         How far [ns] a command may be stamped beyond the newest scan tick (the scan tick of
         its sample still in flight), >= 0.
-    on_clock_jump : callable or None
-        ``on_clock_jump(old_stamp_ns, new_stamp_ns)``, called when a scan tick is older than
-        the newest one, before the new clock's first sample is waited for.
+    max_lead_periods : int
+        How many scan ticks may come between two answers without a clock fault: the
+        ticks of samples answered early, >= 1 (``max_lead_ns`` in periods).
+    on_clock_fault : callable or None
+        ``on_clock_fault(reason)``, called on a clock fault before the tick that answers it.
     """
 
-    def __init__(self, tick, max_lead_ns, on_clock_jump=None):
+    def __init__(self, tick, max_lead_ns, max_lead_periods, on_clock_fault=None):
         self._tick = tick
         self._max_lead_ns = max_lead_ns
-        self._on_clock_jump = on_clock_jump or (lambda old, new: None)
+        self._max_silent = max_lead_periods
+        self._on_clock_fault = on_clock_fault or (lambda reason: None)
         self._pending = None  # the ticked-in sample not answered yet
         self._answered = -1
         self._clock = None  # newest scan tick of the present clock
         self._early = None  # (stamp, value): a command that came before any scan tick
-        self.clock_ticks = 0  #: scan ticks received (the driver's wall-time watchdog reads it)
+        self._silent = 0  # scan ticks since the last answer that answered nothing
+        self.clock_ticks = 0  #: new scan ticks (not duplicates); the wall-time watchdog reads it
         self.late_commands = 0  #: commands for a sample already answered
         self.unknown_commands = 0  #: commands for a sample the scan clock has not announced
-        self.clock_jumps = 0  #: scan ticks older than the newest one
+        self.clock_faults = 0  #: scan ticks that went back or came too close together
 
     @property
     def last_answered(self):
@@ -57,15 +63,21 @@ class SampleTicker:
         return self._clock
 
     def on_clock(self, stamp):
-        self.clock_ticks += 1
         clock = self._clock
-        if clock is not None and stamp <= clock:
-            if stamp < clock:
-                self._jump(clock, stamp)
-            return  # a duplicate, or the new clock's first tick, now waited for
+        if stamp == clock:
+            return  # a duplicate
+        self.clock_ticks += 1
+        if clock is not None and stamp < clock:
+            self._fault(stamp, f'scan clock went back from {clock * 1e-9:.6f} s '
+                               f'to {stamp * 1e-9:.6f} s')
+            return
         self._clock = stamp
-        if stamp <= self._answered:
-            return  # answered already by its command
+        if stamp <= self._answered:  # answered already by its command
+            self._silent += 1
+            if self._silent > self._max_silent:
+                self._fault(stamp, f'{self._silent} scan ticks within '
+                                   f'{self._max_lead_ns * 1e-9:.6f} s')
+            return
         if self._pending is not None:
             self._answer(self._pending, None)  # the next tick came and its command did not
         self._pending = stamp
@@ -92,15 +104,18 @@ class SampleTicker:
 
     def _answer(self, stamp, value):
         self._answered = stamp
+        self._silent = 0
         if self._pending is not None and self._pending <= stamp:
             self._pending = None
         self._tick(stamp, value)
 
-    def _jump(self, old, new):
-        """Follow a clock that went back: its samples are new, the old pending one is moot."""
-        self.clock_jumps += 1
-        self._on_clock_jump(old, new)
-        self._clock, self._answered, self._pending = new, new - 1, new
+    def _fault(self, stamp, reason):
+        """Follow the clock from ``stamp`` on; answer it at once, so that a clock going
+        back tick after tick still ticks the core once per tick."""
+        self.clock_faults += 1
+        self._on_clock_fault(reason)
+        self._clock, self._pending = stamp, None
+        self._answer(stamp, None)
 
 
 class ScanWatchdog:
@@ -161,13 +176,13 @@ class DriverCore:
     max_lead_periods : int
         See :class:`SampleTicker` (``max_lead_ns``).
     on_fault : callable or None
-        ``on_fault(reason)`` when the scan clock goes back and the fault is latched.
+        ``on_fault(reason)`` when a fault is latched (a clock fault, or :meth:`fault`).
 
     Notes
     -----
-    Feed scan ticks to :meth:`on_clock` and commands to :meth:`on_command`. A scan clock
-    that goes back latches the safety core's fault: the output ramps to 0 V on the new
-    clock's ticks and stays there until re-armed.
+    Feed scan ticks to :meth:`on_clock` and commands to :meth:`on_command`. A clock fault
+    (see :class:`SampleTicker`) latches the safety core's fault: the output ramps to 0 V on
+    the clock's next ticks and stays there until re-armed.
     """
 
     def __init__(self, safety, period_ns, publish, max_lead_periods, on_fault=None):
@@ -175,7 +190,8 @@ class DriverCore:
         self.period_ns = period_ns
         self._publish = publish
         self._on_fault = on_fault or (lambda reason: None)
-        self.ticker = SampleTicker(self.tick, max_lead_periods * period_ns, self._clock_went_back)
+        self.ticker = SampleTicker(self.tick, max_lead_periods * period_ns, max_lead_periods,
+                                   self.fault)
         self.on_clock = self.ticker.on_clock
         self.on_command = self.ticker.on_command
 
@@ -189,6 +205,3 @@ class DriverCore:
         """Latch the safety core's fault (ramp to 0 V, re-arm to clear)."""
         self._on_fault(reason)
         self.safety.fault(reason)
-
-    def _clock_went_back(self, old_ns, new_ns):
-        self.fault(f'scan clock went back from {old_ns * 1e-9:.6f} s to {new_ns * 1e-9:.6f} s')

@@ -17,7 +17,8 @@ from shearpiezo_ros.sample_sync import DriverCore, ScanWatchdog
 
 # A command may lead the newest scan tick by this many periods (its own tick, and in
 # lockstep the one before, still in flight); anything further ahead is for no sample.
-MAX_COMMAND_LEAD_PERIODS = 4
+# It is also how many scan ticks an e-stop can wait at most for the core's next tick.
+MAX_COMMAND_LEAD_PERIODS = 2
 # ActuatorLimits field -> the ROS parameter that sets it, for rejection messages.
 PARAMETER_OF_FIELD = {'user_limit_v': 'voltage_limit_v'}
 
@@ -130,7 +131,7 @@ class ActuatorDriver(RigNode):
                   'fault_reason': s.fault_reason, 'faults': s.faults,
                   'scan_clock_lost': self.scan_watchdog.lost,
                   'scan_clock_losses': self.scan_watchdog.losses,
-                  'scan_clock_jumps': ticker.clock_jumps, 'late_commands': ticker.late_commands,
+                  'scan_clock_faults': ticker.clock_faults, 'late_commands': ticker.late_commands,
                   'unknown_sample_commands': ticker.unknown_commands}
         message = (f'fault: {s.fault_reason}' if s.state is ArmState.FAULT
                    else s.state.name.lower())
