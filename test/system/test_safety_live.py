@@ -1,8 +1,13 @@
-"""Live safety: a dead controller leaves the actuator at 0 V; the e-stop latches."""
-from harness.graph import start_graph
+"""Live safety: a dead controller, driver or clock, a restarted clock and a command stamped
+for no sample leave the actuator at 0 V; the e-stop latches."""
+import time
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from harness.graph import RIG_NODES, ros_args, start_graph
 from harness.probe import Recording
 from harness.processes import wait_until
-from shearpiezo_ros import topics
+from shearpiezo_ros import paths, topics
+from shearpiezo_ros.param_client import ParameterClient
 from std_srvs.srv import Trigger
 
 SIM = {'lockstep': True, 'lockstep_timeout_s': 0.005, 'disturbance.mode': 'sine',
@@ -10,6 +15,7 @@ SIM = {'lockstep': True, 'lockstep_timeout_s': 0.005, 'disturbance.mode': 'sine'
 PPF = {'enabled': True, 'gain': 0.5}
 WATCHDOG_PERIODS = 20
 PERIOD_NS = 500_000  # 2 kHz
+DAQ_WATCHDOG_PERIODS = 50
 
 
 def test_killing_the_controller_ramps_the_actuator_to_zero(processes, probe_node):
@@ -57,3 +63,146 @@ def test_emergency_stop_latches_until_rearmed(processes, probe_node):
     wait_until(lambda: len(applied) > mark + 400, 60, what='samples after re-arming')
     assert any(v != 0.0 for _, v in applied[-300:]), 're-arming did not release the latch'
     recording.close()
+
+
+# ------------------------------------------------ a bad clock, a bad stamp, a dead node
+class Diagnostics:
+    """The latest /diagnostics report of each node: ``reports[name] = (level, message,
+    {key: value})``."""
+
+    def __init__(self, probe):
+        self.reports = {}
+        self._probe = probe
+        self._sub = probe.create_subscription(
+            topics.DIAGNOSTICS.type, topics.DIAGNOSTICS.name, self._keep, topics.DIAGNOSTICS.qos)
+
+    def _keep(self, array):
+        for s in array.status:
+            self.reports[s.name] = (s.level, s.message, {kv.key: kv.value for kv in s.values})
+
+    def wait_for(self, node, predicate, timeout, what):
+        wait_until(lambda: node in self.reports and predicate(*self.reports[node]), timeout,
+                   what=f'{what} (last report: {self.reports.get(node)})')
+        return self.reports[node]
+
+    def close(self):
+        self._probe.destroy_subscription(self._sub)
+
+
+def driven(processes, probe_node, topics_recorded=(topics.ACTUATOR_APPLIED,), sim=None,
+           rig=None):
+    """The graph running with the PPF driving the actuator; (procs, recording, applied)."""
+    recording = Recording(probe_node, topics_recorded)
+    procs = start_graph(processes, probe_node, sim={**SIM, **(sim or {})},
+                        rig={'ppf_controller': PPF, **(rig or {})})
+    applied = recording.rows[topics.ACTUATOR_APPLIED.name]
+    wait_until(lambda: len(applied) > 1000 and abs(applied[-1][1]) > 1.0, 60,
+               what='the actuator driven')
+    return procs, recording, applied
+
+
+def test_a_command_stamped_with_wall_clock_time_neither_freezes_the_driver_nor_the_e_stop(
+        processes, probe_node):
+    """The observed freeze: after one command stamped now, ESTOP held 59.875 V at 0 Hz."""
+    _, recording, applied = driven(processes, probe_node)
+    publisher = probe_node.create_publisher(
+        topics.ACTUATOR_COMMAND.type, topics.ACTUATOR_COMMAND.name, topics.ACTUATOR_COMMAND.qos)
+    wait_until(lambda: publisher.get_subscription_count() >= 1, 30,
+               what='the probe matched to the driver')
+    mark = len(applied)
+    topics.ScalarPublisher(publisher).publish(59.875, time.time_ns())
+    wait_until(lambda: len(applied) > mark + 1000, 60, what='the driver ticking on')
+    assert call(probe_node, topics.EMERGENCY_STOP).success
+    mark = len(applied)
+    wait_until(lambda: len(applied) > mark + 400, 60, what='samples after the e-stop')
+    recording.close()
+    probe_node.destroy_publisher(publisher)
+    assert all(v == 0.0 for _, v in applied[-300:]), 'the e-stop did not bring 0 V'
+
+
+def test_sim_node_restarted_under_a_running_driver_latches_a_fault_at_0_v(
+        processes, probe_node):
+    """The observed freeze: sim_node restarted, ARMED at 199.95 V, no watchdog."""
+    diagnostics = Diagnostics(probe_node)
+    # a long scan timeout: what catches the restart here is the clock going back
+    procs, recording, applied = driven(processes, probe_node,
+                                       rig={'actuator_driver': {'scan_timeout_s': 600.0}})
+    processes.kill(procs['sim_node'])
+    before = max(stamp for stamp, _ in applied)
+    procs['sim_node'] = processes.start('sim_node', *ros_args(
+        paths.config_path('sim_rig.yaml'), 'sim_node', SIM, processes.log_dir))
+    # the new clock's samples (its stamps start again from 0) are answered, at 0 V
+    new = lambda: [v for stamp, v in applied[:] if stamp < before]  # noqa: E731
+    wait_until(lambda: len(new()) > 400, 60, what='samples of the restarted sim_node answered')
+    level, message, values = diagnostics.wait_for(
+        '/actuator_driver', lambda level, message, values: values['state'] == 'FAULT', 30,
+        what='the fault reported')
+    assert level == DiagnosticStatus.ERROR and 'scan clock went back' in message
+    assert all(v == 0.0 for v in new()[10:]), 'the fault did not ramp to 0 V'
+    assert call(probe_node, topics.ARM).success
+    mark = len(applied)
+    wait_until(lambda: len(applied) > mark + 400, 60, what='samples after re-arming')
+    recording.close()
+    diagnostics.close()
+    assert any(v != 0.0 for _, v in applied[-300:]), 're-arming did not clear the fault'
+
+
+def test_a_dead_scan_clock_ramps_the_driver_to_0_v_within_the_scan_timeout(
+        processes, probe_node):
+    diagnostics = Diagnostics(probe_node)
+    procs, recording, applied = driven(processes, probe_node,
+                                       rig={'actuator_driver': {'scan_timeout_s': 0.5}})
+    processes.kill(procs['sim_node'])
+    killed_at = time.monotonic()
+    level, message, values = diagnostics.wait_for(
+        '/actuator_driver', lambda level, message, values: values['scan_clock_lost'] == 'True',
+        30, what='the lost scan clock reported')
+    assert level == DiagnosticStatus.ERROR and values['state'] == 'FAULT', message
+    assert float(values['applied_v']) == 0.0
+    assert 'no scan tick for 0.5 s' in message
+    wait_until(lambda: applied[-1][1] == 0.0, 10, what='the ramp to 0 V at the probe')
+    recording.close()
+    diagnostics.close()
+    assert time.monotonic() - killed_at < 30
+
+
+def test_killing_the_driver_leaves_0_v_on_the_beam_within_the_daq_watchdog(
+        processes, probe_node):
+    diagnostics = Diagnostics(probe_node)
+    procs, recording, applied = driven(processes, probe_node,
+                                       sim={'daq_watchdog_periods': DAQ_WATCHDOG_PERIODS})
+    processes.kill(procs['actuator_driver'])
+    recording.close()
+    # lockstep: each sample without an answer waits lockstep_timeout_s
+    level, message, values = diagnostics.wait_for(
+        '/sim_node', lambda level, message, values: values['daq_watchdog_tripped'] == 'True',
+        30 + DAQ_WATCHDOG_PERIODS * SIM['lockstep_timeout_s'], what='the DAQ watchdog tripped')
+    diagnostics.close()
+    assert level == DiagnosticStatus.ERROR and 'DAQ watchdog' in message
+    assert float(values['held_voltage_v']) == 0.0 and values['daq_watchdog_trips'] == '1'
+
+
+def test_a_rejected_voltage_limit_names_the_ros_parameter(processes, probe_node):
+    processes.start('actuator_driver')
+    with ParameterClient('actuator_driver', timeout_s=30.0, node=probe_node) as client:
+        ok, reason = client.set('voltage_limit_v', '0.0')
+        assert not ok
+        assert 'voltage_limit_v' in reason and 'user_limit_v' not in reason, reason
+        assert client.get('voltage_limit_v') == 200.0
+
+
+def test_a_real_time_run_that_misses_deadlines_says_so_once(processes, probe_node):
+    """20 kHz real time is far beyond this graph in Python: most deadlines are missed."""
+    diagnostics = Diagnostics(probe_node)
+    rate = {'sample_rate_hz': 20000.0}
+    procs = start_graph(processes, probe_node, rig={n: rate for n in RIG_NODES},
+                        sim={**rate, 'lockstep': False, 'duration_s': 1.0})
+    level, message, values = diagnostics.wait_for(
+        '/sim_node', lambda level, message, values: level == DiagnosticStatus.ERROR, 60,
+        what='an ERROR report from sim_node')
+    diagnostics.close()
+    assert 'not real time' in message and float(values['deadline_miss_fraction']) > 0.01
+    procs['sim_node'].wait(timeout=300)
+    lines = [line for line in processes.log(procs['sim_node']).splitlines()
+             if 'real-time run is not real time' in line]
+    assert len(lines) == 1 and lines[0].startswith('[ERROR]'), lines
