@@ -36,9 +36,10 @@ class ActuatorDriver(RigNode):
                      bounds=(1, 100000))
         self.declare('auto_arm', False, 'arm at start (refused unless backend is simulation)',
                      read_only=True)
-        self.declare('scan_timeout_s', 2.0, 'wall time without a scan tick before ramping to '
-                     '0 V and latching a fault (above sim_node\'s lockstep_timeout_s, so a '
-                     'loaded lockstep run does not trip it)', read_only=True, bounds=(0.01, 600.0))
+        self.declare('scan_timeout_s', 5.0, 'wall time without a scan tick before ramping to '
+                     '0 V and latching a fault (well above sim_node\'s lockstep_timeout_s, so '
+                     'a lockstep run stalled by load does not trip it; on hardware the DAQ\'s '
+                     'own watchdog acts first)', read_only=True, bounds=(0.01, 600.0))
         values = self.values()
         hardware.check_backend(values['backend'])
         self.safety = ActuatorSafety(_limits(values), values['sample_rate_hz'])
@@ -81,16 +82,18 @@ class ActuatorDriver(RigNode):
             self.core.fault(f'no scan tick for {self.scan_watchdog.timeout_s} s')
             self._stop_ramp()
             self._ramp_timer = self.steady_timer(self.core.period_ns * 1e-9, self._ramp_step)
-            self._ramp_stamp = self.ticker.last_answered
             self._ramp_ticks = self.ticker.clock_ticks
 
     def _ramp_step(self):
-        """Without a scan clock, ramp to 0 V on the steady clock, one step per period."""
+        """Without a scan clock, ramp to 0 V on the steady clock, one step per period.
+
+        Each step is stamped with the last sample answered: it changes the voltage held
+        since then and answers no new sample (a clock that was only stalled, not dead,
+        gets its samples answered by the ticker as before)."""
         if self.safety.applied_v == 0.0 or self.ticker.clock_ticks != self._ramp_ticks:
             self._stop_ramp()  # at 0 V, or the scan clock is back and ticks again
             return
-        self._ramp_stamp += self.core.period_ns
-        self.core.tick(self._ramp_stamp, None)
+        self.core.tick(self.ticker.last_answered, None)
 
     def _stop_ramp(self):
         if self._ramp_timer is not None:

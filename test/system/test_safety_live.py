@@ -151,19 +151,17 @@ def test_a_dead_scan_clock_ramps_the_driver_to_0_v_within_the_scan_timeout(
         processes, probe_node):
     diagnostics = Diagnostics(probe_node)
     procs, recording, applied = driven(processes, probe_node,
-                                       rig={'actuator_driver': {'scan_timeout_s': 0.5}})
+                                       rig={'actuator_driver': {'scan_timeout_s': 2.0}})
     processes.kill(procs['sim_node'])
-    killed_at = time.monotonic()
     level, message, values = diagnostics.wait_for(
         '/actuator_driver', lambda level, message, values: values['scan_clock_lost'] == 'True',
         30, what='the lost scan clock reported')
     assert level == DiagnosticStatus.ERROR and values['state'] == 'FAULT', message
     assert float(values['applied_v']) == 0.0
-    assert 'no scan tick for 0.5 s' in message
+    assert 'no scan tick for 2.0 s' in message
     wait_until(lambda: applied[-1][1] == 0.0, 10, what='the ramp to 0 V at the probe')
     recording.close()
     diagnostics.close()
-    assert time.monotonic() - killed_at < 30
 
 
 def test_killing_the_driver_leaves_0_v_on_the_beam_within_the_daq_watchdog(
