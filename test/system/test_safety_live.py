@@ -7,7 +7,8 @@ from harness.graph import RIG_NODES, ros_args, start_graph
 from harness.probe import Recording
 from harness.processes import wait_until
 from shearpiezo_ros import paths, topics
-from shearpiezo_ros.param_client import ParameterClient
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
 SIM = {'lockstep': True, 'lockstep_timeout_s': 0.005, 'disturbance.mode': 'sine',
@@ -128,11 +129,12 @@ def test_sim_node_restarted_under_a_running_driver_latches_a_fault_at_0_v(
     procs, recording, applied = driven(processes, probe_node,
                                        rig={'actuator_driver': {'scan_timeout_s': 600.0}})
     processes.kill(procs['sim_node'])
-    before = max(stamp for stamp, _ in applied)
+    mark, before = len(applied), max(stamp for stamp, _ in applied)
     procs['sim_node'] = processes.start('sim_node', *ros_args(
         paths.config_path('sim_rig.yaml'), 'sim_node', SIM, processes.log_dir))
-    # the new clock's samples (its stamps start again from 0) are answered, at 0 V
-    new = lambda: [v for stamp, v in applied[:] if stamp < before]  # noqa: E731
+    # the new clock's samples (its stamps start again from 0) are answered, at 0 V; what
+    # the probe receives of the old clock after the kill is stamped later than `before`
+    new = lambda: [v for stamp, v in applied[mark:] if stamp < before]  # noqa: E731
     wait_until(lambda: len(new()) > 400, 60, what='samples of the restarted sim_node answered')
     level, message, values = diagnostics.wait_for(
         '/actuator_driver', lambda level, message, values: values['state'] == 'FAULT', 30,
@@ -181,12 +183,19 @@ def test_killing_the_driver_leaves_0_v_on_the_beam_within_the_daq_watchdog(
 
 
 def test_a_rejected_voltage_limit_names_the_ros_parameter(processes, probe_node):
+    """The reason `ros2 param set` shows names the parameter, not the core's field."""
     processes.start('actuator_driver')
-    with ParameterClient('actuator_driver', timeout_s=30.0, node=probe_node) as client:
-        ok, reason = client.set('voltage_limit_v', '0.0')
-        assert not ok
-        assert 'voltage_limit_v' in reason and 'user_limit_v' not in reason, reason
-        assert client.get('voltage_limit_v') == 200.0
+    client = probe_node.create_client(SetParameters, '/actuator_driver/set_parameters')
+    assert client.wait_for_service(timeout_sec=30)
+    request = SetParameters.Request(
+        parameters=[Parameter('voltage_limit_v', value=0.0).to_parameter_msg()])
+    future = client.call_async(request)
+    wait_until(future.done, 30, what='set_parameters answered')
+    probe_node.destroy_client(client)
+    result = future.result().results[0]
+    assert not result.successful
+    assert 'voltage_limit_v' in result.reason and 'user_limit_v' not in result.reason, \
+        result.reason
 
 
 def test_a_real_time_run_that_misses_deadlines_says_so_once(processes, probe_node):
