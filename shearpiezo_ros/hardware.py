@@ -15,6 +15,19 @@ class DaqBackend:
     its own sample clock, and the driver calls ``write_voltage(stamp_ns, volts_at_actuator)``
     with the safe applied voltage for that sample (already limited, slewed and on the DAC
     grid; a backend divides by the amplifier gain and writes the code).
+
+    A real backend must enable the DAQ's own output watchdog when it opens the device, set
+    to drive the output to 0 V: a DAQ holds the last code written, so without it a driver
+    that dies (SIGKILL, a crash, a hung interpreter) leaves the last voltage, up to 200 V,
+    on the piezo for as long as the DAQ is powered, and nothing in software can help.
+    With NI-DAQmx that is a watchdog timer task (DAQmxCreateWatchdogTimerTask,
+    DAQmxCfgWatchdogAOExpirStates with 0 V for the actuator channel, DAQmxSetWatchdogTimeout,
+    reset by each write); with the cRIO's FPGA (``nifpga``) a timer in the FPGA that writes
+    code 0. Set the timeout a few sample periods above the worst write interval, and keep
+    the expired state until the driver writes 0 V again, so the output never steps back
+    up. ``sim_node`` models exactly this (``daq_watchdog_periods``). The driver's own
+    guards (command watchdog, ``scan_timeout_s``, e-stop) act only while its process runs;
+    this one does not need it to.
     """
 
     def write_voltage(self, stamp_ns, volts):

@@ -97,9 +97,16 @@ def driven(processes, probe_node, topics_recorded=(topics.ACTUATOR_APPLIED,), si
     procs = start_graph(processes, probe_node, sim={**SIM, **(sim or {})},
                         rig={'ppf_controller': PPF, **(rig or {})})
     applied = recording.rows[topics.ACTUATOR_APPLIED.name]
-    wait_until(lambda: len(applied) > 1000 and abs(applied[-1][1]) > 1.0, 60,
-               what='the actuator driven')
+    try:
+        wait_until(lambda: len(applied) > 1000 and abs(applied[-1][1]) > 1.0, 60,
+                   what='the actuator driven')
+    except TimeoutError as error:
+        raise TimeoutError(f'{error}: {len(applied)} answers, last {applied[-3:]}') from None
     return procs, recording, applied
+
+
+def newest(rows):
+    return max(stamp for stamp, _ in rows)
 
 
 def test_a_command_stamped_with_wall_clock_time_neither_freezes_the_driver_nor_the_e_stop(
@@ -110,9 +117,11 @@ def test_a_command_stamped_with_wall_clock_time_neither_freezes_the_driver_nor_t
         topics.ACTUATOR_COMMAND.type, topics.ACTUATOR_COMMAND.name, topics.ACTUATOR_COMMAND.qos)
     wait_until(lambda: publisher.get_subscription_count() >= 1, 30,
                what='the probe matched to the driver')
-    mark = len(applied)
+    injected_after = newest(applied)
     topics.ScalarPublisher(publisher).publish(59.875, time.time_ns())
-    wait_until(lambda: len(applied) > mark + 1000, 60, what='the driver ticking on')
+    # by stamps, not by count: the probe may lag the graph by many samples
+    wait_until(lambda: newest(applied) > injected_after + 4000 * PERIOD_NS, 60,
+               what='the driver ticking on')
     assert call(probe_node, topics.EMERGENCY_STOP).success
     mark = len(applied)
     wait_until(lambda: len(applied) > mark + 400, 60, what='samples after the e-stop')
