@@ -1,36 +1,101 @@
 """``shearpiezo param list|get|set``: a thin client of the standard parameter services,
 the same ones ``ros2 param`` calls (rcl_interfaces/srv/{List,Get,Set,Describe}Parameters).
+
+The output is ``ros2 param``'s: ``  name`` lines for list, ``Double value is: 0.5`` for get,
+``Set parameter successful`` or ``Setting parameter failed: <reason>`` for set. Every failure
+is one line on stderr and exit status 1 (a refused set too, where ``ros2 param set`` exits
+0); a malformed command line is one line and exit status 2.
 """
+import argparse
+import math
+import re
 import sys
 
 from shearpiezo_ros import param_values
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """Errors (unrecognized arguments too) in one line on stderr, exit status 2."""
+
+    def parse_known_args(self, args=None, namespace=None):
+        namespace, extras = super().parse_known_args(args, namespace)
+        if extras:
+            self.error(f'unrecognized arguments: {" ".join(extras)}')
+        return namespace, extras
+
+    def error(self, message):
+        message = message.replace('\r', '\\r').replace('\n', '\\n')  # an argument may hold them
+        self.exit(2, f'{self.prog}: error: {message} (see {self.prog} -h)\n')
+
+
+class _VerbParser(_OneLineParser):
+    """A verb's parser: negative numbers (``-1e9``, ``-inf``) are values, not options."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        # argparse takes an argument that starts with '-' for an option unless it matches
+        # this (by default only '-1' and '-1.5'); no option of ours looks like a number.
+        self._negative_number_matcher = re.compile(r'^-(\.?[0-9]|inf|nan)', re.IGNORECASE)
+
+
+def _seconds(text):
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f'must be a number of seconds > 0, got {text!r}')
+    return value
+
+
 def register(subparsers):
     parser = subparsers.add_parser('param', help='list, get or set a running node\'s parameters')
-    verbs = parser.add_subparsers(dest='verb', required=True)
-    for verb, extra in (('list', ()), ('get', ('name',)), ('set', ('name', 'value'))):
-        p = verbs.add_parser(verb)
+    parser.__class__ = _OneLineParser  # main's parser class, with one-line errors
+    verbs = parser.add_subparsers(dest='verb', required=True, metavar='VERB',
+                                  parser_class=_VerbParser)
+    for verb, extra, help_text in (('list', (), 'the names of the node\'s parameters'),
+                                   ('get', ('name',), 'a parameter\'s value and type'),
+                                   ('set', ('name', 'value'), 'set a parameter (YAML text)')):
+        p = verbs.add_parser(verb, help=help_text, description=help_text)
         p.add_argument('node', help='node name, e.g. /ppf_controller')
         for arg in extra:
             p.add_argument(arg)
-        p.add_argument('--timeout', type=float, default=5.0, help='seconds to wait (default 5)')
+        p.add_argument('--timeout', type=_seconds, default=5.0, metavar='SECONDS',
+                       help='wait this long for the node and each answer (default 5)')
         p.set_defaults(func=run)
 
 
 def run(args):
-    from shearpiezo_ros.param_client import ParameterClient
-    with ParameterClient(args.node, args.timeout) as client:
-        if args.verb == 'list':
-            for name in client.list():
-                print(f'  {name}')
-            return 0
-        if args.verb == 'get':
-            print(param_values.describe(client.get(args.name)))
-            return 0
-        ok, reason = client.set(args.name, args.value)
+    """Run one verb; returns the exit status."""
+    from shearpiezo_ros.param_client import ParameterClient, ParameterError
+    try:
+        with ParameterClient(args.node, args.timeout) as client:
+            return _VERBS[args.verb](client, args)
+    except ParameterError as error:
+        print(error, file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+
+
+def _list(client, args):
+    for name in client.list():
+        print(f'  {name}')
+    return 0
+
+
+def _get(client, args):
+    print(param_values.describe(*client.get_typed(args.name)))
+    return 0
+
+
+def _set(client, args):
+    ok, reason = client.set(args.name, args.value)
     if ok:
-        print('Set parameter successful')
+        print('Set parameter successful' + (f': {reason}' if reason else ''))
         return 0
-    print(f'Setting parameter failed: {reason}', file=sys.stderr)
+    print('Setting parameter failed' + (f': {reason}' if reason else ''), file=sys.stderr)
     return 1
+
+
+_VERBS = {'list': _list, 'get': _get, 'set': _set}

@@ -2,8 +2,9 @@
 
 Gains are parameters, tuned at runtime through the standard parameter services (what
 ``ros2 param set`` and ``shearpiezo param set`` call); an invalid value is refused with the
-core's reason and changes nothing. ``frequency_hz`` = 0 or ``h0`` = 0 at start-up mean "take
-f1 or H0 from the reduced model file".
+core's reason and changes nothing. ``frequency_hz`` = 0 or ``h0`` = 0, at start-up or set at
+runtime, mean "take f1 or H0 from the reduced model file": the model's value is what the
+parameter then holds, so ``param get`` shows the value in force.
 """
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.parameter import Parameter
@@ -12,6 +13,8 @@ from std_msgs.msg import Float64MultiArray
 from shearpiezo_ros import model_defaults, topics
 from shearpiezo_ros.nodes.common import RateMeter, RigNode, main_for
 from shearpiezo_ros.ppf import PPFController, PPFParameters
+
+_FROM_MODEL = ('frequency_hz', 'h0')  # 0 means the model's f1, H0
 
 
 class PpfControllerNode(RigNode):
@@ -35,7 +38,8 @@ class PpfControllerNode(RigNode):
         self._samples = 0
         self._enabled = False
         self.controller = None
-        self._fill_model_defaults()
+        self.add_pre_set_parameters_callback(self._zeros_from_model)
+        self.set_parameters([self.get_parameter(name) for name in _FROM_MODEL])
         self.apply(self.values())
         self.command_pub = self.scalar_publisher(topics.ACTUATOR_COMMAND)
         self.state_pub = self.publisher(topics.CONTROLLER_STATE)
@@ -43,12 +47,22 @@ class PpfControllerNode(RigNode):
         self.publish_diagnostics_every(1.0, self._status)
         self.accept_runtime_changes()
 
-    def _fill_model_defaults(self):
-        v = self.values()
-        if v['frequency_hz'] == 0.0 or v['h0'] == 0.0:
-            f1, h0 = model_defaults.first_mode_and_h0(v['model_file'])
-            self.set_parameters([Parameter('frequency_hz', value=v['frequency_hz'] or f1),
-                                 Parameter('h0', value=v['h0'] or h0)])
+    def _zeros_from_model(self, parameters):
+        """Before a change is validated: frequency_hz = 0 or h0 = 0 become the model's f1 or
+        H0. A model that cannot be read leaves the 0, which the core then refuses."""
+        zeros = {p.name for p in parameters if p.name in _FROM_MODEL
+                 and p.type_ == Parameter.Type.DOUBLE and p.value == 0.0}
+        if not zeros:
+            return parameters
+        model_file = self.get_parameter('model_file').value
+        try:
+            design = dict(zip(_FROM_MODEL, model_defaults.first_mode_and_h0(model_file)))
+        except ValueError as error:
+            self.get_logger().error(f'{" and ".join(sorted(zeros))} = 0 take the model\'s '
+                                    f'value, but: {error}')
+            return parameters
+        return [Parameter(p.name, value=design[p.name]) if p.name in zeros else p
+                for p in parameters]
 
     def apply(self, values):
         params = PPFParameters(gain=values['gain'], damping=values['damping'],
