@@ -24,6 +24,9 @@ _TYPE_NAMES = {ParameterType.PARAMETER_BOOL: 'bool',
                ParameterType.PARAMETER_INTEGER_ARRAY: 'integer_array',
                ParameterType.PARAMETER_DOUBLE_ARRAY: 'double_array',
                ParameterType.PARAMETER_STRING_ARRAY: 'string_array'}
+# A server may answer a new client before it has discovered the client's reply reader, and
+# that answer is lost: ask again after this long (every verb is idempotent).
+RESEND_S = 1.0
 _PARSED = set(_TYPE_NAMES.values()) - {'byte_array'}  # what param_values can read from text
 
 
@@ -150,17 +153,20 @@ class ParameterClient:
         if not _wait(client.service_is_ready, deadline):
             raise ParameterError(f'{self.target} has no {suffix} service (waited '
                                  f'{self.timeout_s:g} s)')
-        future = client.call_async(request)
+        while time.monotonic() < deadline:
+            future = client.call_async(request)
+            self._spin_until(future, min(deadline, time.monotonic() + RESEND_S))
+            if future.done():
+                return future.result()
+            client.remove_pending_request(future)
+        raise ParameterError(f'{self.target}/{suffix} did not answer within {self.timeout_s:g} s')
+
+    def _spin_until(self, future, deadline):
         if self._executor is not None:
             self._executor.spin_until_future_complete(
                 future, timeout_sec=max(deadline - time.monotonic(), 0.0))
         else:  # the node is spun elsewhere (a test probe)
             _wait(future.done, deadline)
-        if not future.done():
-            client.remove_pending_request(future)
-            raise ParameterError(f'{self.target}/{suffix} did not answer within '
-                                 f'{self.timeout_s:g} s')
-        return future.result()
 
     def _wait_for_node(self, deadline):
         """Wait until discovery shows the node, as ``ros2 param`` does before calling it."""
