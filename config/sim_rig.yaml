@@ -9,7 +9,7 @@ sim_node:
     use_sim_time: false         # sim_node is the clock
     model_file: beam_model.npz  # in the package's config/ unless an absolute path
     sample_rate_hz: 2000.0
-    lockstep: false
+    lockstep: true              # deterministic, as fast as the loop answers (--realtime: 2 kHz)
     lockstep_timeout_s: 1.0     # a slow loop is waited for; each timeout is a deadline miss
     duration_s: 0.0             # 0 = run until stopped
     clock_decimation: 10        # /clock every 10 samples; /daq/sample_clock every sample

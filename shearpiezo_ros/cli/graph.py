@@ -1,18 +1,28 @@
 """``shearpiezo graph up``: the five rig nodes without ``ros2 launch`` (not on PyPI).
 
 Separate processes run the installed executables exactly as ``ros2 run`` would; with
-``--composed`` all nodes share one process and one executor. Ctrl-C stops everything.
+``--composed`` all nodes share one process and one executor. Ctrl-C (SIGINT), SIGTERM and
+SIGHUP stop everything within 2 s; the nodes die with ``graph up`` however it dies (the
+parent-death signal); a second graph on the same ROS domain is refused.
 """
+import argparse
+import math
 import os
 import signal
+import socket
 import subprocess
 import sys
+import threading
 import time
 
-from shearpiezo_ros import params_files, paths
+from shearpiezo_ros import params_files, paths, signals
+from shearpiezo_ros.params_files import NODE_NAMES
 
-NODE_ORDER = ('actuator_driver', 'ppf_controller', 'sensor_acquisition', 'tip_laser',
-              'sim_node')  # sim_node last: it waits for the others before it steps
+STOP_TIMEOUT_S = 1.5  # SIGTERM -> clean exit of every node, then SIGKILL
+# How long to look for another graph's nodes before starting; discovery on loopback took
+# 1.3 s to 2.9 s on the loaded 2-core machine. The nodes import and build meanwhile.
+DISCOVERY_WAIT_S = 3.0
+PROG = 'shearpiezo graph'
 
 
 def register(subparsers):
@@ -21,20 +31,38 @@ def register(subparsers):
     up = verbs.add_parser('up', help='start sim_node and the four rig nodes')
     up.add_argument('--config', default=None,
                     help='ROS parameter file (default: the package\'s config/sim_rig.yaml)')
-    up.add_argument('--duration', type=float, default=0.0,
+    up.add_argument('--duration', type=duration_s, default=0.0,
                     help='simulated seconds to run, 0 = until Ctrl-C')
-    up.add_argument('--lockstep', action='store_true',
-                    help='sim_node waits for each answer: deterministic, as fast as possible')
+    timing = up.add_mutually_exclusive_group()
+    timing.add_argument('--lockstep', action='store_true',
+                        help='sim_node waits for each answer: deterministic, as fast as '
+                             'possible (what the simulated rig\'s config does by default)')
+    timing.add_argument('--realtime', action='store_true',
+                        help='sim_node steps on a 2 kHz wall-clock timer (needs more CPU '
+                             'than a 2-core machine has for five processes)')
     up.add_argument('--composed', action='store_true',
                     help='all nodes in one process on one executor')
+    up.add_argument('--no-strict', dest='strict', action='store_false',
+                    help='warn about params-file entries no node uses, instead of refusing')
     up.set_defaults(func=run_up)
+
+
+def duration_s(text):
+    """argparse type: a finite number of seconds >= 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number of seconds") from None
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f'must be finite and >= 0 s, got {text}')
+    return value
 
 
 def sim_overrides(args):
     """Parameters of sim_node that the command line sets."""
     overrides = {'duration_s': float(args.duration)}
-    if args.lockstep:
-        overrides['lockstep'] = True
+    if args.lockstep or args.realtime:
+        overrides['lockstep'] = bool(args.lockstep)
     return overrides
 
 
@@ -42,9 +70,90 @@ def run_up(args):
     config = args.config or str(paths.config_path('sim_rig.yaml'))
     if not os.path.isfile(config):
         raise FileNotFoundError(f'--config {config}: no such file')
-    if args.composed:
-        return run_composed(config, sim_overrides(args))
-    return run_processes(config, sim_overrides(args))
+    signals.keep_discovery_local()
+    check_sections(config, args.strict)
+    with claim_domain() as claim:
+        check = DiscoveryCheck()
+        check.start()
+        if args.composed:
+            return run_composed(config, sim_overrides(args), args.strict, check)
+        return run_processes(config, sim_overrides(args), args.strict, claim.fileno(), check)
+
+
+def check_sections(config, strict):
+    """Refuse (strict) or warn about node sections of ``config`` that name no rig node;
+    each node checks its own section's entries when it starts."""
+    found = params_files.problems([config], {})
+    if strict and found:
+        raise ValueError(f'{found[0]}; fix the file, or use --no-strict')
+    for line in found:
+        print(f'{PROG}: warning: {line}', file=sys.stderr)
+
+
+def claim_domain():
+    """An abstract unix socket bound to a name of this ROS domain id, held while a graph
+    runs: the kernel releases it when its last holder exits, and it is passed to the
+    nodes, so it outlives ``graph up`` as long as any of them does. Raises ValueError when
+    another graph holds it."""
+    domain = os.environ.get('ROS_DOMAIN_ID', '0')
+    claim = socket.socket(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+    try:
+        claim.bind(f'\0shearpiezo-graph-domain-{domain}')
+    except OSError:
+        claim.close()
+        raise ValueError(f'a rig graph started by shearpiezo is already running on '
+                         f'ROS_DOMAIN_ID {domain}; stop it first, or set another '
+                         f'ROS_DOMAIN_ID') from None
+    return claim
+
+
+class DiscoveryCheck(threading.Thread):
+    """Looks on DDS, for ``wait_s``, for rig nodes started some other way (by hand, or by
+    another machine's graph); runs while the nodes of this graph import and build."""
+
+    def __init__(self, wait_s=DISCOVERY_WAIT_S):
+        super().__init__(daemon=True)
+        self.wait_s = wait_s
+        self.found, self.error = set(), None
+
+    def run(self):
+        try:
+            self.found = running_rig_nodes(self.wait_s)
+        except Exception as error:  # noqa: BLE001 (reported by result(), in the main thread)
+            self.error = error
+
+    def result(self, stop=()):
+        """Wait for the look (or a stop signal in ``stop``); raise ValueError if rig nodes
+        are there."""
+        while self.is_alive() and not stop:
+            self.join(0.05)
+        if self.error is not None:
+            raise self.error
+        if self.found:
+            domain = os.environ.get('ROS_DOMAIN_ID', '0')
+            raise ValueError(f"rig nodes are already running on ROS_DOMAIN_ID {domain} "
+                             f"({', '.join(sorted(self.found))}); stop them first, or set "
+                             f'another ROS_DOMAIN_ID')
+
+
+def running_rig_nodes(wait_s):
+    """Names of the rig's nodes that DDS discovery finds within ``wait_s`` [s]."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+    context = rclpy.Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = rclpy.create_node('shearpiezo_graph_check', context=context,
+                                 start_parameter_services=False)
+        deadline = time.monotonic() + wait_s
+        found = set()
+        while not found and time.monotonic() < deadline:
+            time.sleep(0.05)
+            found = set(node.get_node_names()) & set(NODE_NAMES)
+        node.destroy_node()
+        return found
+    finally:
+        context.try_shutdown()
 
 
 def executable(name):
@@ -60,42 +169,92 @@ def executable(name):
     return os.path.join(os.path.dirname(sys.executable), name)
 
 
-def run_processes(config, overrides):
-    override_file = params_files.write_overrides({'sim_node': overrides})
-    procs = {name: subprocess.Popen(
-        [executable(name), '--ros-args', '--params-file', config, '--params-file', override_file],
-        start_new_session=True) for name in NODE_ORDER}
-    stop = []
-    previous = {sig: signal.signal(sig, lambda *_: stop.append(True))
-                for sig in (signal.SIGINT, signal.SIGTERM)}
+def overrides_fd(overrides):
+    """sim_node's overrides as a params file in memory (a memfd, not a file on disk: it
+    cannot be left behind however ``graph up`` ends). The nodes read it at
+    /proc/self/fd/<fd>."""
+    fd = os.memfd_create('shearpiezo_overrides')
+    os.write(fd, params_files.dump({'sim_node': overrides}).encode())
+    return fd
+
+
+def node_command(name, config, strict, override_fd):
+    command = [executable(name), *(['--strict'] if strict else []),
+               '--ros-args', '--params-file', config]
+    if name == 'sim_node':
+        command += ['--params-file', f'/proc/self/fd/{override_fd}']
+    return command
+
+
+def run_processes(config, overrides, strict, claim_fd, check):
+    """Start the nodes (they wait on the go pipe while ``check`` looks for another graph),
+    then wait until a stop signal or until one exits, and stop all."""
+    override_fd = overrides_fd(overrides)
+    go_read, go_write = os.pipe()
+    env = {**os.environ, signals.GRAPH_PID_ENV: str(os.getpid()),
+           signals.GO_FD_ENV: str(go_read)}
+    procs, stop, ended = {}, [], {}
+    previous = signals.install(lambda signum, _: stop.append(signum))
     try:
+        for name in NODE_NAMES:
+            if not stop:
+                procs[name] = subprocess.Popen(
+                    node_command(name, config, strict, override_fd), env=env,
+                    pass_fds=(override_fd, claim_fd, go_read), start_new_session=True)
+        os.close(go_read)
+        check.result(stop)
+        os.write(go_write, b'1' * len(procs))
         while not stop and all(p.poll() is None for p in procs.values()):
-            time.sleep(0.05)
+            time.sleep(0.02)
+        ended = {name: p.returncode for name, p in procs.items() if p.returncode is not None}
     finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        codes = {name: stop_process(proc) for name, proc in procs.items()}
-        os.unlink(override_file)
-    failed = {name: code for name, code in codes.items() if code not in (0, -signal.SIGINT)}
-    for name, code in failed.items():
-        print(f'shearpiezo graph: {name} exited with {code}', file=sys.stderr)
-    return 1 if failed else 0
+        os.close(go_write)  # a node still waiting for "start" exits now
+        killed = stop_all(procs)
+        signals.restore(previous)
+        os.close(override_fd)
+    return report(ended if not stop else {}, killed)
 
 
-def stop_process(proc, timeout_s=5.0):
-    """SIGINT the node's process group, SIGKILL after ``timeout_s``."""
-    if proc.poll() is None:
-        os.killpg(proc.pid, signal.SIGINT)
+def stop_all(procs, timeout_s=STOP_TIMEOUT_S):
+    """SIGTERM every node's process group; SIGKILL what is left after ``timeout_s``.
+    Returns the names of the nodes that had to be killed."""
+    running = {name: p for name, p in procs.items() if p.poll() is None}
+    for proc in running.values():
+        _signal_group(proc, signal.SIGTERM)
+    deadline = time.monotonic() + timeout_s
+    killed = []
+    for name, proc in running.items():
         try:
-            proc.wait(timeout_s)
+            proc.wait(max(deadline - time.monotonic(), 0.0))
         except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
+            _signal_group(proc, signal.SIGKILL)
             proc.wait()
-    return proc.returncode
+            killed.append(name)
+    return killed
 
 
-def run_composed(config, overrides):
-    from shearpiezo_ros.nodes import common, graph_nodes
-    with graph_nodes.composed(config, overrides) as nodes:
+def _signal_group(proc, sig):
+    try:
+        os.killpg(proc.pid, sig)
+    except ProcessLookupError:
+        pass
+
+
+def report(ended, killed):
+    """Exit status of the graph: 0 when sim_node finished or the user stopped it; else one
+    line per node that ended on its own (the node printed why)."""
+    failed = {name: code for name, code in ended.items()
+              if not (name == 'sim_node' and code == 0)}
+    for name, code in failed.items():
+        print(f'{PROG}: {name} exited with status {code}; stopped the graph', file=sys.stderr)
+    for name in killed:
+        print(f'{PROG}: {name} did not stop within {STOP_TIMEOUT_S} s; killed', file=sys.stderr)
+    return 1 if failed or killed else 0
+
+
+def run_composed(config, overrides, strict, check):
+    from shearpiezo_ros.nodes import common, graph_nodes  # while ``check`` looks
+    check.result()
+    with graph_nodes.composed(config, overrides, strict=strict, prog=PROG) as nodes:
         common.spin_nodes(nodes, nodes[0].get_parameter('executor').value)
     return 0

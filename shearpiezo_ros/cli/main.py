@@ -1,7 +1,10 @@
 """``shearpiezo``: the rig's own tools where ros2cli is missing (pip installs have none)."""
 import argparse
 import importlib
+import signal
 import sys
+
+from shearpiezo_ros import signals
 
 # Each subcommand module has register(subparsers); imported lazily so `shearpiezo model`
 # does not pay for rclpy and `shearpiezo param` does not pay for the FE model.
@@ -23,13 +26,24 @@ def build_parser(names):
 
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
-    wanted = [a for a in argv[:1] if a in SUBCOMMANDS] or list(SUBCOMMANDS)
-    args = build_parser(wanted).parse_args(argv)
+    # The simulated rig's discovery stays on this machine unless the user chose otherwise;
+    # every node a tool starts inherits it.
+    signals.keep_discovery_local()
+    previous = signals.install()  # a stop signal is one line, never a traceback
+    command = argv[0] if argv and argv[0] in SUBCOMMANDS else ''
     try:
+        wanted = [a for a in argv[:1] if a in SUBCOMMANDS] or list(SUBCOMMANDS)
+        args = build_parser(wanted).parse_args(argv)
         return args.func(args)
     except (ValueError, FileNotFoundError) as error:
-        print(f'shearpiezo {args.command}: error: {error}', file=sys.stderr)
+        print(f'shearpiezo {command}: error: {error}', file=sys.stderr)
         return 2
+    except signals.Stopped as stopped:
+        word = 'interrupted' if stopped.signum == signal.SIGINT else f'stopped by {stopped}'
+        print(f'shearpiezo {command}: {word}', file=sys.stderr)
+        return stopped.exit_code
+    finally:
+        signals.restore(previous)
 
 
 if __name__ == '__main__':

@@ -3,6 +3,7 @@
 cleanly on SIGINT/SIGTERM with either executor.
 """
 import gc
+import os
 import signal
 import sys
 import time
@@ -14,11 +15,14 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 SetParametersResult)
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-from shearpiezo_ros import topics
+from shearpiezo_ros import params_files, signals, topics
+from shearpiezo_ros.param_values import TYPE_NAMES
 
 STEADY = ClockType.STEADY_TIME
 SWITCH_INTERVAL_S = 2e-4  # GIL hand-over request interval while the graph spins
@@ -37,7 +41,7 @@ class RigNode(Node):
         super().__init__(name, **kwargs)
         self._declared = []
         self.finished = Future()  # done when the node's run is over (sim_node's duration)
-        self.declare_parameter('executor', 'events', ParameterDescriptor(
+        self._declare_checked('executor', 'events', ParameterDescriptor(
             description="'events' (rclpy.experimental.EventsExecutor) or 'single'",
             read_only=True))
 
@@ -51,8 +55,36 @@ class RigNode(Node):
         elif bounds is not None and isinstance(default, int) and not isinstance(default, bool):
             descriptor.integer_range = [
                 IntegerRange(from_value=int(bounds[0]), to_value=int(bounds[1]), step=1)]
-        self.declare_parameter(name, default, descriptor)
+        self._declare_checked(name, default, descriptor, bounds)
         self._declared.append(name)
+
+    def _declare_checked(self, name, default, descriptor, bounds=None):
+        """declare_parameter, with an integer override widened for a double (``gain: 1``)
+        and a refused override as one ValueError line naming parameter, value and range
+        (the caller names the node)."""
+        override = self._parameter_overrides.get(name)
+        if (override is not None and isinstance(default, float)
+                and override.type_ == Parameter.Type.INTEGER):
+            override = self._parameter_overrides[name] = Parameter(
+                name, value=float(override.value))
+        try:
+            self.declare_parameter(name, default, descriptor)
+        except InvalidParameterTypeException:
+            given = getattr(override, 'value', default)
+            raise ValueError(
+                f"parameter '{name}' must be a "
+                f"{TYPE_NAMES.get(type(default), type(default).__name__)}, got {given!r} "
+                f"({TYPE_NAMES.get(type(given), type(given).__name__)})") from None
+        except InvalidParameterValueException:
+            allowed = (f'the allowed range is [{bounds[0]}, {bounds[1]}]' if bounds
+                       else 'refused')
+            raise ValueError(f"parameter '{name}' = {getattr(override, 'value', default)!r}: "
+                             f'{allowed}') from None
+
+    def declared_names(self):
+        """Every parameter this node declares (the schema its params-file section is
+        checked against), the ones rclpy declares for every node included."""
+        return set(self._parameters)
 
     def declare_sample_rate(self):
         """The control rate every sample-driven node shares (fixed while running)."""
@@ -165,13 +197,15 @@ def make_executor(kind):
 
 
 def spin_nodes(nodes, executor_kind='events'):
-    """Spin until SIGINT/SIGTERM or until a node's ``finished`` future is done, then let
-    each node shut down cleanly.
+    """Spin until SIGINT/SIGTERM/SIGHUP or until a node's ``finished`` future is done,
+    then let each node shut down cleanly. Returns the stop signal's number, or None when
+    a node finished.
 
     EventsExecutor ignores SIGINT inside spin() and spin_until_future_complete() without a
     timeout never returns, so this loop spins in bounded slices (all callbacks of a slice
-    run inside the executor, without a Python round trip per callback) and watches a flag
-    that its own signal handlers set.
+    run inside the executor, without a Python round trip per callback). A busy lockstep
+    graph never lets a slice end on its timeout, though: the signal handler (run between
+    two Python callbacks) therefore completes the future the slice waits for.
     """
     executor = make_executor(executor_kind)
     finished = Future()
@@ -179,8 +213,13 @@ def spin_nodes(nodes, executor_kind='events'):
         executor.add_node(node)
         node.finished.add_done_callback(lambda _: finished.done() or finished.set_result(True))
     stop = []
-    previous = {sig: signal.signal(sig, lambda *_: stop.append(True))
-                for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def on_signal(signum, _frame):
+        stop.append(signum)
+        if not finished.done():
+            finished.set_result(True)
+
+    previous = signals.install(on_signal)
     # Everything built so far lives as long as the nodes: keep it out of the collector's
     # sweeps, which would otherwise stall a sample now and then for milliseconds.
     gc.collect()
@@ -197,11 +236,11 @@ def spin_nodes(nodes, executor_kind='events'):
         for _ in range(20):  # let shutdown messages leave before the publishers go
             executor.spin_once(timeout_sec=0.005)
         wait_until_acknowledged(nodes)
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        signals.restore(previous)
         executor.shutdown(timeout_sec=1.0)
         for node in nodes:
             node.destroy_node()
+    return stop[0] if stop else None
 
 
 def wait_until_acknowledged(nodes, timeout_s=1.0):
@@ -216,10 +255,55 @@ def wait_until_acknowledged(nodes, timeout_s=1.0):
 
 
 def main_for(*node_classes, args=None):
-    """Entry point body shared by every executable: init, build, spin, shut down."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    """Entry point body shared by every executable: init, build, check the params files,
+    spin, shut down.
+
+    A start-up failure with a reason (bad parameter, bad model file) is one line on stderr
+    naming the executable, and exit status 2; a stop signal ends the process quietly (one
+    line for a SIGINT during start-up). ``--strict`` (before ``--ros-args``) refuses a
+    params file with entries the node would ignore; without it they are warnings.
+    """
+    argv = list(sys.argv if args is None else args)
+    prog = os.path.basename(argv[0]) if argv else node_classes[0].__name__
+    signals.keep_discovery_local()
+    previous = signals.install()  # until spin_nodes takes over: raise signals.Stopped
+    nodes = None
     try:
-        nodes = [cls() for cls in node_classes]
+        signals.die_with_graph()
+        signals.wait_for_go()
+        nodes = start_nodes(prog, node_classes, argv)
         spin_nodes(nodes, nodes[0].get_parameter('executor').value)
+    except signals.Stopped as stopped:
+        if nodes is None and stopped.signum == signal.SIGINT:
+            print(f'{prog}: interrupted during start-up', file=sys.stderr)
+        raise SystemExit(stopped.exit_code) from None
     finally:
+        signals.restore(previous)
         rclpy.try_shutdown()
+
+
+def start_nodes(prog, node_classes, argv):
+    """rclpy initialised from ``argv`` and the nodes built and checked; a failure with a
+    reason is one line on stderr and SystemExit(2)."""
+    try:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+        nodes = [cls() for cls in node_classes]
+        report_params_file_problems(
+            prog, params_files.paths_in(argv), nodes,
+            strict='--strict' in rclpy.utilities.remove_ros_args(argv)[1:])
+        return nodes
+    except (ValueError, RuntimeError, FileNotFoundError) as error:
+        print(f'{prog}: error: {error}', file=sys.stderr)
+        raise SystemExit(2) from None
+
+
+def report_params_file_problems(prog, paths, nodes, strict):
+    """Warn on stderr about entries of the params files at ``paths`` that ``nodes`` would
+    ignore; with ``strict``, refuse them (ValueError, one line)."""
+    found = params_files.problems(paths, {node.get_name(): node.declared_names()
+                                          for node in nodes})
+    if strict and found:
+        raise ValueError(found[0] + (f' (and {len(found) - 1} more)' if found[1:] else '')
+                         + '; fix the file, or run without --strict')
+    for line in found:
+        print(f'{prog}: warning: {line}', file=sys.stderr)

@@ -6,28 +6,46 @@ from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
 from shearpiezo_ros.nodes.actuator_driver import ActuatorDriver
+from shearpiezo_ros.nodes.common import report_params_file_problems
 from shearpiezo_ros.nodes.ppf_controller import PpfControllerNode
 from shearpiezo_ros.nodes.sensor_acquisition import SensorAcquisition
 from shearpiezo_ros.nodes.tip_laser import TipLaser
+from shearpiezo_ros.params_files import NODE_NAMES
 from sim_node.node import SimNode
+
+CLASSES = dict(zip(NODE_NAMES, (ActuatorDriver, PpfControllerNode, SensorAcquisition,
+                                TipLaser, SimNode)))
+START_UP_ERRORS = (ValueError, RuntimeError, FileNotFoundError)
 
 
 def build_all(sim_overrides=(), **node_options):
     """Instantiate every node; ``sim_overrides`` are rclpy Parameters for sim_node and
-    ``node_options`` go to every node (``context=...``)."""
-    return [*(cls(**node_options) for cls in (ActuatorDriver, PpfControllerNode,
-                                               SensorAcquisition, TipLaser)),
-            SimNode(parameter_overrides=list(sim_overrides), **node_options)]
+    ``node_options`` go to every node (``context=...``). A node that refuses its
+    parameters raises ValueError naming the node."""
+    nodes = []
+    for name, cls in CLASSES.items():
+        options = dict(node_options)
+        if cls is SimNode:
+            options['parameter_overrides'] = list(sim_overrides)
+        try:
+            nodes.append(cls(**options))
+        except START_UP_ERRORS as error:
+            raise ValueError(f'{name}: {error}') from None
+    return nodes
 
 
 @contextlib.contextmanager
-def composed(config, sim_overrides=None):
+def composed(config, sim_overrides=None, strict=False, prog='shearpiezo'):
     """rclpy initialised with the params file ``config`` and the five nodes built (the
     spin loop handles SIGINT); rclpy is shut down on exit. ``sim_overrides`` ({name:
-    value}) go to sim_node's constructor, so they win over every params-file entry."""
+    value}) go to sim_node's constructor, so they win over every params-file entry.
+    Entries of ``config`` that no node uses are warnings on stderr (prefixed ``prog``), or
+    with ``strict`` a ValueError."""
     rclpy.init(args=['--ros-args', '--params-file', str(config)],
                signal_handler_options=SignalHandlerOptions.NO)
     try:
-        yield build_all([Parameter(k, value=v) for k, v in (sim_overrides or {}).items()])
+        nodes = build_all([Parameter(k, value=v) for k, v in (sim_overrides or {}).items()])
+        report_params_file_problems(prog, [str(config)], nodes, strict)
+        yield nodes
     finally:
         rclpy.try_shutdown()

@@ -1,0 +1,88 @@
+"""How the rig's processes stop, shared by the node executables and the ``shearpiezo`` tools
+(no rclpy here).
+
+* SIGINT, SIGTERM and SIGHUP all mean "stop cleanly" (the driver ramps to 0 V); during
+  start-up they raise :class:`Stopped` so that the process leaves with one line at most,
+  never a KeyboardInterrupt traceback, and a SIGINT that the shell ignored for a background
+  job still counts.
+* A node started by ``shearpiezo graph up`` dies with it (the kernel's parent-death signal),
+  so a graph killed by SIGKILL or SIGHUP leaves no orphan, and it joins DDS only once
+  ``graph up`` has made sure that no other graph runs on the domain (a byte on a pipe).
+* The simulated rig keeps DDS discovery on this machine unless the user chose otherwise.
+"""
+import ctypes
+import os
+import signal
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+GRAPH_PID_ENV = 'SHEARPIEZO_GRAPH_PID'  # set by `graph up` for the nodes it starts
+GO_FD_ENV = 'SHEARPIEZO_GO_FD'  # the pipe on which `graph up` says "start"
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+
+
+class Stopped(BaseException):
+    """A stop signal arrived during start-up (a BaseException, like KeyboardInterrupt, so
+    that ``except Exception`` in library code does not swallow it)."""
+
+    def __init__(self, signum):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+    @property
+    def exit_code(self):
+        """The shell's convention for "ended by signal N": 128 + N."""
+        return 128 + self.signum
+
+
+def _raise_stopped(signum, _frame):
+    raise Stopped(signum)
+
+
+def install(handler=_raise_stopped):
+    """Let every stop signal call ``handler(signum, frame)`` (default: raise Stopped);
+    returns the previous handlers for :func:`restore`."""
+    return {sig: signal.signal(sig, handler) for sig in STOP_SIGNALS}
+
+
+def restore(previous):
+    for sig, handler in previous.items():
+        signal.signal(sig, handler)
+
+
+def keep_discovery_local(environ=os.environ):
+    """ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST unless the user set it (or the older
+    ROS_LOCALHOST_ONLY): a simulated rig must not multicast on the network, nor reach a
+    real rig's nodes that share its domain id."""
+    if 'ROS_AUTOMATIC_DISCOVERY_RANGE' not in environ and 'ROS_LOCALHOST_ONLY' not in environ:
+        environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+
+
+def die_with_graph():
+    """In a node that ``graph up`` started: have the kernel send SIGTERM when ``graph up``
+    dies, however it dies; raise Stopped if it is already gone."""
+    try:
+        parent = int(os.environ.pop(GRAPH_PID_ENV, ''))
+    except ValueError:
+        return
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    except (OSError, AttributeError):  # not Linux: the graph's own stop still applies
+        return
+    if os.getppid() != parent:  # it died before the prctl took effect
+        raise Stopped(signal.SIGTERM)
+
+
+def wait_for_go():
+    """In a node that ``graph up`` started: block until it says "start" (one byte on the
+    pipe); raise Stopped if it closed the pipe instead (it refused to start, or died)."""
+    try:
+        fd = int(os.environ.pop(GO_FD_ENV, ''))
+    except ValueError:
+        return
+    try:
+        go = os.read(fd, 1)
+        os.close(fd)
+    except OSError:  # not a pipe of ours (a stale variable): start as usual
+        return
+    if not go:
+        raise Stopped(signal.SIGTERM)
