@@ -72,12 +72,13 @@ def _walk(mapping, prefix, path):
     for key, value in mapping.items():
         if key == KEY and prefix:
             if not isinstance(value, dict):
-                raise ValueError(f'params file {path}: {prefix}.{KEY} must be a mapping')
+                raise ValueError(f'params file {path}: {prefix + "." + KEY!r} must be a '
+                                 'mapping')
             yield prefix, dict(_flatten(value, ''))
         elif isinstance(value, dict):
             yield from _walk(value, f'{prefix}/{key}' if prefix else str(key), path)
         else:
-            raise ValueError(f"params file {path}: '{_join(prefix, key)}' is not a node "
+            raise ValueError(f'params file {path}: {_join(prefix, key)!r} is not a node '
                              f'section (a node name with {KEY} under it)')
 
 
@@ -124,18 +125,18 @@ def problems(paths, schema):
             if node is None:
                 declared = everywhere if complete else None
             elif node not in known:
-                found.append(f"params file {path}: section '{section}' names no node of the "
+                found.append(f'params file {path}: section {section!r} names no node of the '
                              f'rig{_suggestion(node, known)}')
                 continue
             else:
                 declared = schema.get(node)
             for name in sorted(params) if declared is not None else ():
                 if name not in declared:
-                    found.append(f"params file {path}: {section} has no parameter "
-                                 f"'{name}'{_suggestion(name, declared)}")
+                    found.append(f'params file {path}: {section!r} has no parameter '
+                                 f'{name!r}{_suggestion(name, declared)}')
     return found
 
 
 def _suggestion(word, choices):
     close = difflib.get_close_matches(str(word), sorted(choices), n=1)
-    return f" (did you mean '{close[0]}'?)" if close else ''
+    return f' (did you mean {close[0]!r}?)' if close else ''

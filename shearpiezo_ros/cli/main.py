@@ -16,8 +16,16 @@ SUBCOMMANDS = {
 }
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse, with a command-line error as one line (no usage block) and status 2."""
+
+    def error(self, message):
+        shown = ''.join(c if c.isprintable() else repr(c)[1:-1] for c in message)
+        self.exit(2, f'{self.prog}: error: {shown} (see {self.prog} --help)\n')
+
+
 def build_parser(names):
-    parser = argparse.ArgumentParser(prog='shearpiezo', description=__doc__)
+    parser = OneLineParser(prog='shearpiezo', description=__doc__)
     sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
     for name in names:
         importlib.import_module(SUBCOMMANDS[name]).register(sub)

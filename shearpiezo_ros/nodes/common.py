@@ -285,12 +285,14 @@ def main_for(*node_classes, args=None):
 def start_nodes(prog, node_classes, argv):
     """rclpy initialised from ``argv`` and the nodes built and checked; a failure with a
     reason is one line on stderr and SystemExit(2)."""
+    paths = params_files.paths_in(argv)
     try:
+        for path in paths:  # a broken file in one line, before rcl's multi-line report
+            params_files.sections(path)
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
         nodes = [cls() for cls in node_classes]
         report_params_file_problems(
-            prog, params_files.paths_in(argv), nodes,
-            strict='--strict' in rclpy.utilities.remove_ros_args(argv)[1:])
+            prog, paths, nodes, strict='--strict' in rclpy.utilities.remove_ros_args(argv)[1:])
         return nodes
     except (ValueError, RuntimeError, FileNotFoundError) as error:
         print(f'{prog}: error: {error}', file=sys.stderr)

@@ -1,0 +1,137 @@
+"""`shearpiezo graph up` and `shearpiezo demo` on the command line: what they accept, what
+they refuse (one line, status 2, before anything starts), and that no argument list makes
+their parsers raise a traceback."""
+import contextlib
+import io
+import math
+import os
+import subprocess
+import sys
+
+import pytest
+import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from shearpiezo_ros import paths, signals
+from shearpiezo_ros.cli import graph, main
+
+SHEARPIEZO = os.path.join(os.path.dirname(sys.executable), 'shearpiezo')
+
+
+def shearpiezo(*args, timeout=120, **kwargs):
+    return subprocess.run([SHEARPIEZO, *args], capture_output=True, text=True,
+                          timeout=timeout, **kwargs)
+
+
+def assert_one_line_refusal(run, *words):
+    assert run.returncode == 2, run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1, run.stderr
+    assert 'Traceback' not in run.stderr
+    for word in words:
+        assert word in lines[0]
+
+
+def parse(argv):
+    """(namespace or None, exit status or None, stderr) of the real parser."""
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            return main.build_parser([argv[0]]).parse_args(argv), None, err.getvalue()
+        except SystemExit as exit_:
+            return None, exit_.code, err.getvalue()
+
+
+# -- what graph up and demo accept ---------------------------------------------------------
+def test_the_simulated_rig_runs_lockstep_by_default():
+    config = yaml.safe_load(paths.config_path('sim_rig.yaml').read_text())
+    assert config['sim_node']['ros__parameters']['lockstep'] is True
+    args, _, _ = parse(['graph', 'up'])
+    assert 'lockstep' not in graph.sim_overrides(args)  # the file's value holds
+
+
+@pytest.mark.parametrize('flag, lockstep', [('--lockstep', True), ('--realtime', False)])
+def test_lockstep_and_realtime_override_the_file(flag, lockstep):
+    args, _, _ = parse(['graph', 'up', flag, '--duration', '2'])
+    assert graph.sim_overrides(args) == {'duration_s': 2.0, 'lockstep': lockstep}
+
+
+def test_graph_up_is_strict_about_params_files_unless_told():
+    assert parse(['graph', 'up'])[0].strict is True
+    assert parse(['graph', 'up', '--no-strict'])[0].strict is False
+
+
+# -- the parsers never raise a traceback ---------------------------------------------------
+numbers = st.one_of(st.floats(allow_nan=True, allow_infinity=True).map(repr),
+                    st.integers(-10, 10).map(str), st.sampled_from(['', 'x', '1e400', '-0']))
+tokens = st.one_of(st.sampled_from(['--duration', '--lockstep', '--realtime', '--composed',
+                                    '--no-strict', '--config', '--gain', 'up', '-h', '--']),
+                   numbers, st.text(max_size=6))
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.sampled_from([['graph', 'up'], ['graph'], ['demo']]), st.lists(tokens, max_size=6))
+def test_no_argument_list_makes_the_parsers_raise(prefix, rest):
+    args, status, err = parse(prefix + rest)
+    if args is None:
+        assert status in (0, 2)
+        assert status == 0 or len(err.strip().splitlines()) == 1
+        return
+    assert math.isfinite(args.duration) and args.duration >= 0
+    if prefix == ['demo']:
+        assert args.duration > 0 and 0 <= args.gain < 1
+    else:
+        assert not (args.lockstep and args.realtime)
+
+
+# -- refusals, as a user sees them ---------------------------------------------------------
+@pytest.mark.parametrize('gain', ['1.5', '-1', '1', 'nan', 'x'])
+def test_demo_refuses_a_gain_the_controller_refuses(gain):
+    assert_one_line_refusal(shearpiezo('demo', '--gain', gain), '--gain')
+
+
+@pytest.mark.parametrize('duration', ['0', '0.5', '-1', 'inf'])
+def test_demo_refuses_a_run_too_short_to_settle(duration):
+    run = shearpiezo('demo', '--duration', duration)
+    assert_one_line_refusal(run, '--duration')
+    assert run.stdout == ''  # refused before the model figures
+
+
+@pytest.mark.parametrize('argv, word', [
+    (['--duration', 'nan'], '--duration'), (['--duration', '-1'], '--duration'),
+    (['--lockstep', '--realtime'], 'not allowed'), (['--config', '/no/such.yaml'], 'no such'),
+])
+def test_graph_up_refuses_bad_arguments(argv, word):
+    assert_one_line_refusal(shearpiezo('graph', 'up', *argv), word)
+
+
+def test_graph_up_refuses_a_misspelt_node_section_before_starting(tmp_path):
+    config = tmp_path / 'f.yaml'
+    config.write_text('ppf_controler:\n  ros__parameters:\n    gain: 0.5\n')
+    run = shearpiezo('graph', 'up', '--config', str(config))
+    assert_one_line_refusal(run, "'ppf_controler'", "did you mean 'ppf_controller'")
+
+
+def test_graph_up_refuses_a_file_that_is_not_yaml(tmp_path):
+    config = tmp_path / 'f.yaml'
+    config.write_text('ppf_controller: [1\n')
+    assert_one_line_refusal(shearpiezo('graph', 'up', '--config', str(config)), 'not YAML')
+
+
+def test_composed_graph_refuses_a_parameter_out_of_range_in_one_line(tmp_path):
+    config = tmp_path / 'f.yaml'
+    config.write_text('ppf_controller:\n  ros__parameters:\n    gain: 1.5\n')
+    run = shearpiezo('graph', 'up', '--composed', '--config', str(config))
+    assert_one_line_refusal(run, 'ppf_controller', "'gain'", '1.5', '[0.0, 1.0]')
+
+
+# -- discovery stays on this machine -------------------------------------------------------
+def test_discovery_defaults_to_localhost_unless_the_user_chose():
+    environ = {}
+    signals.keep_discovery_local(environ)
+    assert environ == {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    for chosen in ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}, {'ROS_LOCALHOST_ONLY': '0'}):
+        environ = dict(chosen)
+        signals.keep_discovery_local(environ)
+        assert environ == chosen
