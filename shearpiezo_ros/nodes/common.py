@@ -26,6 +26,8 @@ from shearpiezo_ros.param_values import TYPE_NAMES
 
 STEADY = ClockType.STEADY_TIME
 SWITCH_INTERVAL_S = 2e-4  # GIL hand-over request interval while the graph spins
+FINISH_ACK_WAIT_S = 1.0  # after a finished run: recorders get its last samples
+STOP_ACK_WAIT_S = 0.2  # after a stop signal: the whole graph stops within 2 s
 
 
 class RigNode(Node):
@@ -235,7 +237,9 @@ def spin_nodes(nodes, executor_kind='events'):
             node.on_shutdown()
         for _ in range(20):  # let shutdown messages leave before the publishers go
             executor.spin_once(timeout_sec=0.005)
-        wait_until_acknowledged(nodes)
+        # A finished run waits for its last samples to be acknowledged; a stopped one only
+        # briefly, as its peers are stopping too and would never acknowledge.
+        wait_until_acknowledged(nodes, STOP_ACK_WAIT_S if stop else FINISH_ACK_WAIT_S)
         signals.restore(previous)
         executor.shutdown(timeout_sec=1.0)
         for node in nodes:

@@ -1,0 +1,122 @@
+"""What a node started from the installed executable (what ``ros2 run`` runs) does with its
+params file: a misspelt name is reported, an integer for a double is the number it is, a
+wrong type or range is one line naming node, parameter, value and range; `graph up` refuses
+what the nodes would ignore. One line, exit status 2, never a traceback."""
+import os
+import subprocess
+import sys
+import time
+
+import pytest
+
+from harness.processes import executable, wait_until
+from shearpiezo_ros.param_client import ParameterClient
+
+SHEARPIEZO = os.path.join(os.path.dirname(sys.executable), 'shearpiezo')
+START_TIMEOUT_S = 120.0
+
+
+def params_file(tmp_path, node, **params):
+    lines = [f'{node}:', '  ros__parameters:'] + [f'    {k}: {v}' for k, v in params.items()]
+    path = tmp_path / 'params.yaml'
+    path.write_text('\n'.join(lines) + '\n')
+    return str(path)
+
+
+def run_node(name, *args, timeout=START_TIMEOUT_S):
+    return subprocess.run([str(executable(name)), *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def assert_one_line(run, *words):
+    assert run.returncode == 2, run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and 'Traceback' not in run.stderr, run.stderr
+    for word in words:
+        assert word in lines[0], lines[0]
+
+
+@pytest.mark.parametrize('node, params, words', [
+    ('ppf_controller', {'gain': 1.5}, ("'gain'", '1.5', '[0.0, 1.0]')),
+    ('actuator_driver', {'voltage_limit_v': 400}, ("'voltage_limit_v'", '400', '[0.0, 320.0]')),
+    ('ppf_controller', {'gain': 'high'}, ("'gain'", 'double', "'high'")),
+    ('tip_laser', {'seed': 1.5}, ("'seed'", 'integer', '1.5')),
+    ('sim_node', {'lockstep': 'maybe'}, ("'lockstep'", 'bool', "'maybe'")),
+])
+def test_a_wrong_value_is_one_line_naming_node_parameter_and_range(tmp_path, node, params, words):
+    run = run_node(node, '--ros-args', '--params-file', params_file(tmp_path, node, **params))
+    assert_one_line(run, f'{node}: error:', *words)
+
+
+def test_a_clear_start_up_failure_of_the_core_is_one_line(tmp_path):
+    run = run_node('sim_node', '--ros-args', '--params-file',
+                   params_file(tmp_path, 'sim_node', model_file='/no/such/model.npz'))
+    assert_one_line(run, 'sim_node: error:', 'model.npz')
+
+
+def test_a_file_that_is_not_yaml_is_one_line(tmp_path):
+    path = tmp_path / 'params.yaml'
+    path.write_text('ppf_controller: [1\n')
+    assert_one_line(run_node('ppf_controller', '--ros-args', '--params-file', str(path)),
+                    'ppf_controller: error:', 'not YAML')
+
+
+@pytest.mark.parametrize('params, words', [
+    (('ppf_controller', {'gian': 0.5}), ("'gian'", "did you mean 'gain'")),
+    (('ppf_controler', {'gain': 0.5}), ("'ppf_controler'", "did you mean 'ppf_controller'")),
+])
+def test_strict_refuses_what_the_node_would_ignore(tmp_path, params, words):
+    node, entries = params
+    run = run_node('ppf_controller', '--strict', '--ros-args', '--params-file',
+                   params_file(tmp_path, node, **entries))
+    assert_one_line(run, 'ppf_controller: error:', *words)
+
+
+def test_without_strict_a_misspelt_parameter_is_a_warning_and_the_node_runs(
+        tmp_path, processes, probe_node):
+    proc = processes.start('ppf_controller', '--ros-args', '--params-file',
+                           params_file(tmp_path, 'ppf_controller', gian=0.5, damping=0.4))
+    with ParameterClient('ppf_controller', timeout_s=START_TIMEOUT_S, node=probe_node) as client:
+        assert client.get('damping') == 0.4
+    log = processes.log(proc)
+    assert "ppf_controller: warning: params file" in log and "'gian'" in log, log
+    assert processes.stop(proc) == 0
+
+
+def test_an_integer_for_a_double_is_the_number_it_is(tmp_path, processes, probe_node):
+    path = tmp_path / 'params.yaml'
+    path.write_text('actuator_driver:\n  ros__parameters:\n    voltage_limit_v: 150\n'
+                    'ppf_controller:\n  ros__parameters:\n    gain: 0\n    damping: 1\n')
+    procs = [processes.start(name, '--strict', '--ros-args', '--params-file', str(path))
+             for name in ('actuator_driver', 'ppf_controller')]
+    with ParameterClient('actuator_driver', timeout_s=START_TIMEOUT_S, node=probe_node) as c:
+        assert c.get('voltage_limit_v') == 150.0 and isinstance(c.get('voltage_limit_v'), float)
+    with ParameterClient('ppf_controller', timeout_s=START_TIMEOUT_S, node=probe_node) as c:
+        assert (c.get('gain'), c.get('damping')) == (0.0, 1.0)
+    for proc in procs:
+        assert processes.stop(proc) == 0, processes.log(proc)
+
+
+def test_graph_up_refuses_a_misspelt_parameter_and_stops_every_node(tmp_path):
+    config = params_file(tmp_path, 'ppf_controller', gian=0.5)
+    started = time.monotonic()
+    run = subprocess.run([SHEARPIEZO, 'graph', 'up', '--config', config], capture_output=True,
+                         text=True, timeout=START_TIMEOUT_S)
+    print(f'graph up refused a misspelt parameter in {time.monotonic() - started:.1f} s')
+    assert run.returncode == 1
+    assert 'Traceback' not in run.stderr, run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert any(line.startswith('ppf_controller: error:') and "'gian'" in line for line in lines)
+    assert len(lines) == 2, run.stderr  # the node's reason, then graph up's
+    wait_until(lambda: not any(config in cmdline for cmdline in _cmdlines()), 5.0,
+               what='no node of the refused graph left')
+
+
+def _cmdlines():
+    for pid in os.listdir('/proc'):
+        if pid.isdigit():
+            try:
+                with open(f'/proc/{pid}/cmdline', 'rb') as stream:
+                    yield stream.read().decode(errors='replace')
+            except OSError:
+                continue
