@@ -1,6 +1,7 @@
 """What every node shares: parameter declaration with descriptors, topic wiring from
-``topics``, validated runtime parameter changes, diagnostics, and a spin loop that stops
-cleanly on SIGINT/SIGTERM with either executor.
+``topics``, validated runtime parameter changes, diagnostics, params files checked against
+the declarations, and a spin loop that stops cleanly on SIGINT/SIGTERM/SIGHUP with either
+executor, however busy.
 """
 import gc
 import os
