@@ -1,7 +1,10 @@
 """``shearpiezo``: the rig's own tools where ros2cli is missing (pip installs have none)."""
 import argparse
 import importlib
+import signal
 import sys
+
+from shearpiezo_ros import signals
 
 # Each subcommand module has register(subparsers); imported lazily so `shearpiezo model`
 # does not pay for rclpy and `shearpiezo param` does not pay for the FE model.
@@ -14,8 +17,16 @@ SUBCOMMANDS = {
 }
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse, with a command-line error as one line (no usage block) and status 2."""
+
+    def error(self, message):
+        shown = ''.join(c if c.isprintable() else repr(c)[1:-1] for c in message)
+        self.exit(2, f'{self.prog}: error: {shown} (see {self.prog} --help)\n')
+
+
 def build_parser(names):
-    parser = argparse.ArgumentParser(prog='shearpiezo', description=__doc__)
+    parser = OneLineParser(prog='shearpiezo', description=__doc__)
     sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
     for name in names:
         importlib.import_module(SUBCOMMANDS[name]).register(sub)
@@ -24,13 +35,24 @@ def build_parser(names):
 
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
-    wanted = [a for a in argv[:1] if a in SUBCOMMANDS] or list(SUBCOMMANDS)
-    args = build_parser(wanted).parse_args(argv)
+    # The simulated rig's discovery stays on this machine unless the user chose otherwise;
+    # every node a tool starts inherits it.
+    signals.keep_discovery_local()
+    previous = signals.install()  # a stop signal is one line, never a traceback
+    command = argv[0] if argv and argv[0] in SUBCOMMANDS else ''
     try:
+        wanted = [a for a in argv[:1] if a in SUBCOMMANDS] or list(SUBCOMMANDS)
+        args = build_parser(wanted).parse_args(argv)
         return args.func(args)
     except (ValueError, FileNotFoundError) as error:
-        print(f'shearpiezo {args.command}: error: {error}', file=sys.stderr)
+        print(f'shearpiezo {command}: error: {error}', file=sys.stderr)
         return 2
+    except signals.Stopped as stopped:
+        word = 'interrupted' if stopped.signum == signal.SIGINT else f'stopped by {stopped}'
+        print(f'shearpiezo {command}: {word}', file=sys.stderr)
+        return stopped.exit_code
+    finally:
+        signals.restore(previous)
 
 
 if __name__ == '__main__':
