@@ -1,75 +1,260 @@
-"""Speed of the node graph, measured in one run (rates and ratios; nothing is asserted).
+"""Speed of the node graph against this machine's floors, measured in one run (rates and
+ratios; nothing is asserted).
 
+The graph:
 * lockstep steps per second, five separate processes and --composed, as sim_node reports
   them when it finishes (first sample to last, start-up excluded);
 * real time at 2 kHz, composed, 30 s: deadline misses and the sensor-to-actuator latency
   (sim_node publishing a sample to receiving the driver's answer in time), p50 and p99;
-* the machine's own floor: a fixed piece of Python work once per 2 kHz period, its
-  p50 and p99 and how often it overran the period.
-Run as `make bench`; DDS stays on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).
+* the highest real-time rate with under 0.1 % deadline misses, five processes and
+  composed: a sweep of short runs at rising rates, up to the first that misses more.
+The floors:
+* the relay ring (``relay_ring.py``): the graph's message, QoS and executor passed round
+  4 or 5 nodes that do no work, in separate processes and in one;
+* a fixed piece of Python work (about the composed graph's cost per sample) once per
+  period: at 2 kHz for 30 s, and swept like the graph.
+The ratios graph/floor say how much of what this machine allows the graph uses, which
+carries from one machine to another better than the absolute figures. The machine
+(cpu, cores, load average at the start and the end) is printed with them.
+
+Run as `make bench`; ``--quick`` (or BENCH_QUICK=1) is a smoke run of a minute or so.
+DDS stays on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).
 """
+import functools
+import importlib.metadata
 import os
 import re
 import subprocess
 import sys
+import tempfile
 import time
+from dataclasses import dataclass
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 200))
+
+import relay_ring  # noqa: E402  (bench/ is this script's directory)
+import yaml  # noqa: E402
+
 SHEARPIEZO = os.path.join(os.path.dirname(sys.executable), 'shearpiezo')
 RATE_HZ = 2000.0
-FINISHED = re.compile(r'finished: (\d+) samples in ([\d.]+) s wall')
+MISS_LIMIT = 1e-3  # a rate is sustained below 0.1 % deadline misses ...
+PACE_LIMIT = 0.99  # ... and when it keeps at least 99 % of its rate on the wall clock
+WORK = 2500  # squares summed per sample by the fixed-work floor: about 90 us of Python
+FINISHED = re.compile(r'finished: (\d+) samples in ([\d.]+) s wall .*?(\d+) deadline misses')
 
 
-def lockstep_steps_per_s(composed, duration_s=10.0):
-    command = [SHEARPIEZO, 'graph', 'up', '--lockstep', '--duration', str(duration_s)]
-    run = subprocess.run(command + (['--composed'] if composed else []), check=True,
-                         capture_output=True, text=True)
-    samples, wall_s = FINISHED.search(run.stderr + run.stdout).groups()
-    return int(samples) / float(wall_s)
+@dataclass(frozen=True)
+class Plan:
+    """How long each part runs [s] and which rates the sweeps try [Hz]."""
+    lockstep_s: float = 10.0
+    ring_s: float = 5.0
+    realtime_s: float = 30.0
+    sweep_s: float = 10.0
+    rates_hz: tuple = (250.0, 500.0, 1000.0, 1500.0, 2000.0, 3000.0, 4000.0)
+    floor_rates_hz: tuple = (250.0, 500.0, 1000.0, 1500.0, 2000.0, 3000.0, 4000.0, 6000.0,
+                             8000.0)
+    rings: tuple = (4, 5)  # nodes: the loop's four hops; all five processes of the graph
 
 
-def realtime_composed(duration_s=30.0):
+QUICK = Plan(lockstep_s=1.0, ring_s=0.5, realtime_s=2.0, sweep_s=2.0,
+             rates_hz=(500.0, 2000.0), floor_rates_hz=(500.0, 2000.0))
+
+
+@dataclass(frozen=True)
+class Run:
+    """One run at ``rate_hz``: samples, deadline misses, first sample to last [s]."""
+    rate_hz: float
+    samples: int
+    misses: int
+    wall_s: float
+
+    @property
+    def pace(self):
+        """Samples per wall second over the rate: below 1 the loop fell behind the clock."""
+        return self.samples / self.wall_s / self.rate_hz
+
+    @property
+    def sustained(self):
+        return self.misses < MISS_LIMIT * self.samples and self.pace >= PACE_LIMIT
+
+
+# -- the machine -------------------------------------------------------------------
+def machine():
+    """CPU model, cores, Python and rclpy versions."""
+    with open('/proc/cpuinfo') as cpuinfo:
+        model = next((line.split(':', 1)[1].strip() for line in cpuinfo
+                      if line.startswith('model name')), 'unknown cpu')
+    return (f'{model}, {os.cpu_count()} cores, Python {sys.version.split()[0]}, '
+            f'rclpy {importlib.metadata.version("ros-rclpy")}')
+
+
+def load_average():
+    return ' '.join(f'{x:.2f}' for x in os.getloadavg())
+
+
+# -- the graph -----------------------------------------------------------------------
+def params_file(rate_hz, lockstep, directory):
+    """A copy of config/sim_rig.yaml at ``rate_hz`` for every node and with ``lockstep``
+    explicit (sample_rate_hz is read-only: it must be there at start)."""
     from shearpiezo_ros import paths
+    document = yaml.safe_load(paths.config_path('sim_rig.yaml').read_text())
+    document.setdefault('/**', {}).setdefault('ros__parameters', {})
+    for section in document.values():
+        section['ros__parameters']['sample_rate_hz'] = float(rate_hz)
+    document['sim_node']['ros__parameters']['lockstep'] = bool(lockstep)
+    path = os.path.join(directory, f'rig_{rate_hz:g}hz_{"lockstep" if lockstep else "rt"}.yaml')
+    with open(path, 'w') as stream:
+        yaml.safe_dump(document, stream)
+    return path
+
+
+@functools.lru_cache
+def graph_up_help():
+    return subprocess.run([SHEARPIEZO, 'graph', 'up', '--help'], capture_output=True,
+                          text=True, check=True).stdout
+
+
+def mode_flags(lockstep):
+    """The graph-up flag that selects the mode, where this version has one: the params
+    file says it too, but the override a default mode writes would win over it."""
+    flag = '--lockstep' if lockstep else '--realtime'
+    return [flag] if flag in graph_up_help() else []
+
+
+def graph_run(rate_hz, lockstep, composed, duration_s):
+    """``shearpiezo graph up`` for ``duration_s`` of simulated time; sim_node's last line."""
+    with tempfile.TemporaryDirectory() as directory:
+        command = [SHEARPIEZO, 'graph', 'up', '--config',
+                   params_file(rate_hz, lockstep, directory), '--duration', str(duration_s),
+                   *mode_flags(lockstep), *(['--composed'] if composed else [])]
+        run = subprocess.run(command, capture_output=True, text=True,
+                             timeout=60 + 20 * duration_s)
+    found = FINISHED.search(run.stderr + run.stdout)
+    if run.returncode or not found:
+        tail = (run.stderr or run.stdout).strip().splitlines()[-3:]
+        raise RuntimeError(f'{" ".join(command)} -> exit {run.returncode}: ' + ' | '.join(tail))
+    samples, wall_s, misses = found.groups()
+    return Run(rate_hz, int(samples), int(misses), float(wall_s))
+
+
+def lockstep_steps_per_s(composed, duration_s):
+    run = graph_run(RATE_HZ, True, composed, duration_s)
+    return run.samples / run.wall_s
+
+
+def realtime_composed(duration_s):
+    """Real time at 2 kHz in this process, for the latency only the node itself sees."""
     from shearpiezo_ros.nodes import common, graph_nodes
 
-    with graph_nodes.composed(paths.config_path('sim_rig.yaml'),
-                              {'duration_s': duration_s}) as nodes:
+    with tempfile.TemporaryDirectory() as directory, graph_nodes.composed(
+            params_file(RATE_HZ, False, directory),
+            {'duration_s': duration_s, 'lockstep': False}) as nodes:
         common.spin_nodes(nodes, 'events')
         sim = nodes[-1]
         return sim.rig.k, sim.deadline_misses, [sim.latency.percentile(q) for q in (50, 99)]
 
 
-def machine_spread(samples=60000, work=2500):
-    """A fixed piece of Python work (about the graph's per-sample cost) once per 2 kHz
-    period for 30 s: p50 and p99 of its duration [us], and how often it overran a period,
-    the misses this machine alone would cause."""
-    durations, deadline = [], time.perf_counter()
+# -- the fixed-work floor ------------------------------------------------------------
+def fixed_work(rate_hz, duration_s, work=WORK):
+    """A fixed piece of Python work once per period, started on the period's tick: a miss
+    is work that ends after the next tick (sim_node's deadline: the answer must be back
+    by then). Returns the Run and the work's p50 and p99 duration [s]."""
+    period_s, samples = 1.0 / rate_hz, round(rate_hz * duration_s)
+    durations, misses = [], 0
+    begin = tick = time.perf_counter()
     for _ in range(samples):
-        deadline += 1.0 / RATE_HZ
+        time.sleep(max(0.0, tick - time.perf_counter()))
         start = time.perf_counter()
         sum(j * j for j in range(work))
-        durations.append(time.perf_counter() - start)
-        time.sleep(max(0.0, deadline - time.perf_counter()))
-    overruns = sum(d > 1.0 / RATE_HZ for d in durations)
+        end = time.perf_counter()
+        tick += period_s  # late ticks are not skipped: a loop that falls behind misses
+        durations.append(end - start)
+        misses += end > tick
+    wall_s = time.perf_counter() - begin
     durations.sort()
-    return [durations[int(q * (samples - 1))] * 1e6 for q in (0.5, 0.99)] + [overruns]
+    return (Run(rate_hz, samples, misses, wall_s),
+            *(durations[int(q * (samples - 1))] for q in (0.5, 0.99)))
 
 
-def main():
-    separate = lockstep_steps_per_s(composed=False)
-    composed = lockstep_steps_per_s(composed=True)
-    print(f'lockstep, separate processes: {separate:8.0f} steps/s = '
-          f'{separate / RATE_HZ:.2f} x real time at {RATE_HZ:.0f} Hz')
-    print(f'lockstep, composed:           {composed:8.0f} steps/s = '
-          f'{composed / RATE_HZ:.2f} x real time at {RATE_HZ:.0f} Hz')
-    samples, misses, latency = realtime_composed()
+# -- sweeps and report ---------------------------------------------------------------
+def sweep(run_at, rates_hz):
+    """``run_at(rate)`` at rising rates, up to the first that falls behind the clock (the
+    CPU is short: higher rates fall further). Misses alone do not stop it: on a shared
+    machine they are not monotonic in the rate (a short sleep can be woken sooner)."""
+    runs = []
+    for rate_hz in rates_hz:
+        runs.append(run_at(rate_hz))
+        if runs[-1].pace < PACE_LIMIT:
+            break
+    return runs
+
+
+def highest_sustained(runs):
+    """The highest rate [Hz] of ``runs`` that was sustained, None if none was."""
+    return max((run.rate_hz for run in runs if run.sustained), default=None)
+
+
+def describe_sweep(label, runs):
+    rows = [f'{run.rate_hz:g} Hz {run.misses}/{run.samples} ({run.misses / run.samples:.2%})'
+            + ('' if run.pace >= PACE_LIMIT else f' behind the clock, pace {run.pace:.2f}')
+            for run in runs]
+    best = highest_sustained(runs)
+    verdict = f'highest under 0.1 %: {best:g} Hz' if best else 'none under 0.1 %'
+    if best == runs[-1].rate_hz:  # the list ran out first: the real limit is higher
+        verdict += ', the highest rate tried'
+    return f'{label}: {verdict}; misses ' + ', '.join(rows)
+
+
+def ratio(graph, floor):
+    return f'{graph / floor:.2f}' if graph and floor else 'n/a'
+
+
+def main(argv=None):
+    sys.stdout.reconfigure(line_buffering=True)  # in order with the nodes' log lines
+    plan = QUICK if '--quick' in (argv or sys.argv[1:]) or os.environ.get('BENCH_QUICK') \
+        else Plan()
+    print(f'machine: {machine()}')
+    print(f'load average at start: {load_average()}')
+
+    separate = lockstep_steps_per_s(False, plan.lockstep_s)
+    composed = lockstep_steps_per_s(True, plan.lockstep_s)
+    rings = {(n, in_process): relay_ring.rounds_per_s(n, plan.ring_s, in_process)
+             for in_process in (False, True) for n in plan.rings}
+    for (n, in_process), rate in rings.items():
+        print(f'floor, relay ring of {relay_ring.describe(n, in_process)}: '
+              f'{rate:8.0f} rounds/s')
+    ring, ring_in_process = rings[(5, False)], rings[(5, True)]
+    print(f'lockstep, five processes: {separate:8.0f} steps/s = '
+          f'{separate / RATE_HZ:.2f} x real time at {RATE_HZ:.0f} Hz, '
+          f'{ratio(separate, ring)} of the 5-process ring')
+    print(f'lockstep, composed:       {composed:8.0f} steps/s = '
+          f'{composed / RATE_HZ:.2f} x real time at {RATE_HZ:.0f} Hz, '
+          f'{ratio(composed, ring_in_process)} of the 5-node in-process ring')
+
+    samples, misses, latency = realtime_composed(plan.realtime_s)
     print(f'real time {RATE_HZ:.0f} Hz composed, {samples} samples: {misses} deadline misses '
           f'({misses / samples:.2%}), latency of the answers in time p50 '
           f'{latency[0] * 1e6:.0f} us, p99 {latency[1] * 1e6:.0f} us')
-    p50, p99, overruns = machine_spread()
-    print(f'machine alone: fixed Python work once per 2 kHz period for 30 s takes p50 '
-          f'{p50:.0f} us, p99 {p99:.0f} us; it overran the period {overruns} times')
+    run, p50, p99 = fixed_work(RATE_HZ, plan.realtime_s)
+    print(f'floor, fixed Python work once per {RATE_HZ:.0f} Hz period, {run.samples} '
+          f'samples: takes p50 {p50 * 1e6:.0f} us, p99 {p99 * 1e6:.0f} us; '
+          f'{run.misses} misses ({run.misses / run.samples:.2%})')
+
+    sweeps = {
+        'real time, five processes': sweep(
+            lambda r: graph_run(r, False, False, plan.sweep_s), plan.rates_hz),
+        'real time, composed': sweep(
+            lambda r: graph_run(r, False, True, plan.sweep_s), plan.rates_hz),
+        'floor, fixed work': sweep(
+            lambda r: fixed_work(r, plan.sweep_s)[0], plan.floor_rates_hz)}
+    for label, runs in sweeps.items():
+        print(describe_sweep(f'{label}, {plan.sweep_s:g} s per rate', runs))
+    floor = highest_sustained(sweeps['floor, fixed work'])
+    for label in ('real time, five processes', 'real time, composed'):
+        print(f'{label}: sustained rate / fixed-work floor = '
+              f'{ratio(highest_sustained(sweeps[label]), floor)}')
+    print(f'load average at end: {load_average()}')
 
 
 if __name__ == '__main__':

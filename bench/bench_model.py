@@ -1,5 +1,7 @@
 """Timings of the beam model (printed, never asserted): build + modes + reduction of the
-default (calibrated) model, target < 2 s; EMCC sweep over 40 positions on 2 cores, < 20 s."""
+default (calibrated) model, target < 2 s; EMCC sweep over 40 positions on 2 cores, < 20 s.
+``--quick`` (or BENCH_QUICK=1): 4 positions, a smoke run; the targets are then scaled."""
+import os
 import pathlib
 import sys
 import time
@@ -21,11 +23,13 @@ def _timed(label, func, target_s):
 def main():
     path = ROOT / 'config' / 'beam_calibrated.yaml'
     cfg = config.load(path)
+    quick = '--quick' in sys.argv[1:] or bool(os.environ.get('BENCH_QUICK'))
+    n = 4 if quick else 40
     _timed('build + modes + reduce (calibrated, default)', lambda: reduce.reduce(cfg), 2.0)
-    _timed('EMCC sweep, 40 positions, 2 workers', lambda: emcc.sweep(
-        cfg, emcc.default_positions(cfg, 40), 3, workers=2, progress=False), 20.0)
-    _timed('EMCC sweep, 40 positions, 1 process', lambda: emcc.sweep(
-        cfg, emcc.default_positions(cfg, 40), 3, workers=1, progress=False), 20.0)
+    _timed(f'EMCC sweep, {n} positions, 2 workers', lambda: emcc.sweep(
+        cfg, emcc.default_positions(cfg, n), 3, workers=2, progress=False), 20.0 * n / 40)
+    _timed(f'EMCC sweep, {n} positions, 1 process', lambda: emcc.sweep(
+        cfg, emcc.default_positions(cfg, n), 3, workers=1, progress=False), 20.0 * n / 40)
 
 
 if __name__ == '__main__':

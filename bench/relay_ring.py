@@ -1,0 +1,205 @@
+"""The machine's floor for the node graph: a ring of nodes that only relay, nothing else.
+
+One origin and ``processes - 1`` relays pass one control-path message round a ring
+(node i subscribes ``/bench_ring/hop_i`` and publishes ``hop_(i+1) mod N``). Everything
+but the work is the graph's own: ``geometry_msgs/Vector3Stamped`` as raw CDR bytes
+(``topics.scalar_callback`` / ``ScalarPublisher``), the control path's QoS, ``RigNode``
+and ``spin_nodes`` (EventsExecutor, the graph's GIL switch interval, gc frozen). The
+origin sends the next round as soon as the last one is back, so rounds per second is the
+fastest any lockstep graph of that many hops in series could step here.
+
+    python bench/relay_ring.py --processes 5 --seconds 5        # one process per node
+    python bench/relay_ring.py --processes 5 --in-process       # all nodes on one executor
+
+Prints ``relay ring, ...: R rounds/s (n rounds in t s)``; nothing is asserted.
+"""
+import argparse
+import dataclasses
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
+import rclpy  # noqa: E402  (after the environment: DDS stays on this machine)
+from rclpy.signals import SignalHandlerOptions  # noqa: E402
+
+from shearpiezo_ros import topics  # noqa: E402
+from shearpiezo_ros.cli.graph import stop_process  # noqa: E402
+from shearpiezo_ros.nodes import common  # noqa: E402
+
+WARMUP_S = 0.5  # after the first round: discovery settles, as sim_node's start_delay_s
+PROBE_PERIOD_S = 0.1  # until the ring closes, a probe round is sent this often
+CLOSE_TIMEOUT_S = 30.0  # the ring must close within this, else the run fails
+STALL_S = 5.0  # once closed, a round must come back within this
+RESULT = re.compile(r'(\d+) rounds in ([\d.]+) s')
+
+
+def hop(index, size):
+    """The ring's topic into node ``index``: the graph's control-path type and QoS."""
+    return dataclasses.replace(topics.SENSOR_CHARGE, name=f'/bench_ring/hop_{index % size}',
+                               doc='relay ring (bench)')
+
+
+class Relay(common.RigNode):
+    """Forward every message to the next hop, decoded and re-encoded as the nodes do."""
+
+    def __init__(self, index, size, **kwargs):
+        super().__init__(f'ring_relay_{index}', **kwargs)
+        self._next = self.scalar_publisher(hop(index + 1, size))
+        self.subscribe_scalar(hop(index, size), self._forward)
+
+    def _forward(self, stamp_ns, value, flag):
+        self._next.publish(value, stamp_ns, flag)
+
+
+class Origin(common.RigNode):
+    """Send one round at a time; count the rounds completed in ``seconds`` of wall time.
+
+    Each round carries its number as the stamp; a round that is not the latest (a probe
+    sent before the ring closed that still got round) is dropped, so exactly one message
+    circulates. ``result`` is (rounds, wall s) when done, ``error`` a sentence if not.
+    """
+
+    def __init__(self, size, seconds, **kwargs):
+        super().__init__('ring_origin', **kwargs)
+        self.seconds = seconds
+        self.result = self.error = None
+        self._round = 0
+        self._created = self._last_back = time.monotonic()
+        self._first_back = self._counting_since = None
+        self._counted = 0
+        self._next = self.scalar_publisher(hop(1, size))
+        self.subscribe_scalar(hop(0, size), self._on_back)
+        self.steady_timer(PROBE_PERIOD_S, self._watch)
+
+    def _send(self):
+        self._round += 1
+        self._next.publish(0.0, self._round)
+
+    def _on_back(self, stamp_ns, _value, _flag):
+        if stamp_ns != self._round or self.finished.done():
+            return
+        now = self._last_back = time.monotonic()
+        if self._first_back is None:
+            self._first_back = now
+        elif self._counting_since is None:
+            if now - self._first_back >= WARMUP_S:
+                self._counting_since = now
+        else:
+            self._counted += 1
+            if now - self._counting_since >= self.seconds:
+                self.result = (self._counted, now - self._counting_since)
+                self.finished.set_result(True)
+                return
+        self._send()
+
+    def _watch(self):
+        now = time.monotonic()
+        if self.finished.done():
+            return
+        if self._first_back is None:
+            if now - self._created > CLOSE_TIMEOUT_S:
+                self._fail(f'the ring did not close within {CLOSE_TIMEOUT_S:g} s')
+            else:
+                self._send()
+        elif now - self._last_back > STALL_S:
+            self._fail(f'round {self._round} did not come back within {STALL_S:g} s')
+
+    def _fail(self, sentence):
+        self.error = sentence
+        self.finished.set_result(True)
+
+
+def run_role(role, size, seconds, index):
+    """This process's part of the ring: 'relay' (``index``), 'origin', or 'all' nodes."""
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        origin = Origin(size, seconds) if role in ('origin', 'all') else None
+        relays = [Relay(i, size) for i in (range(1, size) if role == 'all' else [index])
+                  if role != 'origin']
+        common.spin_nodes([n for n in (origin, *relays) if n is not None])
+    finally:
+        rclpy.try_shutdown()
+    if origin is None:
+        return 0
+    if origin.error:
+        print(origin.error, file=sys.stderr)
+        return 1
+    print('%d rounds in %.3f s' % origin.result)
+    return 0
+
+
+def rounds_per_s(processes, seconds, in_process=False):
+    """Rounds per second of a ring of ``processes`` nodes: one process each, or all in
+    one process (``in_process``). Raises RuntimeError with the ring's own reason."""
+    script = [sys.executable, os.path.abspath(__file__), '--processes', str(processes),
+              '--seconds', str(seconds)]
+    relays = [] if in_process else [
+        subprocess.Popen(script + ['--role', 'relay', '--index', str(i)],
+                         stdout=subprocess.DEVNULL, start_new_session=True)
+        for i in range(1, processes)]
+    output = tempfile.TemporaryFile('w+')  # a pipe could fill while we watch the relays
+    origin = subprocess.Popen(script + ['--role', 'all' if in_process else 'origin'],
+                              stdout=output, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        while origin.poll() is None:  # a relay that dies would leave the origin waiting
+            dead = [i for i, relay in enumerate(relays, 1) if relay.poll() is not None]
+            if dead:
+                raise RuntimeError(f'relay {dead[0]} exited with {relays[dead[0] - 1].poll()}')
+            time.sleep(0.05)
+    finally:
+        for proc in (origin, *relays):
+            stop_process(proc)
+    output.seek(0)
+    text = output.read()
+    found = RESULT.search(text)
+    if origin.returncode or not found:
+        raise RuntimeError((text.strip() or f'exit {origin.returncode}').splitlines()[-1])
+    rounds, wall_s = found.groups()
+    return int(rounds) / float(wall_s)
+
+
+def describe(processes, in_process):
+    return (f'{processes} nodes in one process' if in_process
+            else f'{processes} processes')
+
+
+def parse_args(argv):
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--processes', type=int, default=5,
+                        help='nodes in the ring, the origin included (>= 2)')
+    parser.add_argument('--seconds', type=float, default=5.0,
+                        help='wall time counted, after the warm-up [s]')
+    parser.add_argument('--in-process', action='store_true',
+                        help='all nodes in one process on one executor')
+    parser.add_argument('--role', choices=('origin', 'relay', 'all'), help=argparse.SUPPRESS)
+    parser.add_argument('--index', type=int, default=1, help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.processes < 2:
+        parser.error(f'--processes {args.processes}: a ring needs at least 2 nodes')
+    if not args.seconds > 0:
+        parser.error(f'--seconds {args.seconds:g}: must be > 0')
+    if not 1 <= args.index < args.processes:
+        parser.error(f'--index {args.index}: relays are numbered 1..{args.processes - 1}')
+    return args
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    if args.role:
+        return run_role(args.role, args.processes, args.seconds, args.index)
+    try:
+        rate = rounds_per_s(args.processes, args.seconds, args.in_process)
+    except RuntimeError as error:
+        print(f'relay ring: {error}', file=sys.stderr)
+        return 1
+    print(f'relay ring, {describe(args.processes, args.in_process)}: {rate:.0f} rounds/s')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

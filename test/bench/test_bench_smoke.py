@@ -1,0 +1,76 @@
+"""The bench code runs end to end with tiny counts, so it cannot rot between bench runs.
+
+Only that it completes and reports is asserted here, never a rate or a timing target
+(those are printed by ``make bench``).
+"""
+import pathlib
+import re
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+BENCH = pathlib.Path(__file__).resolve().parents[2] / 'bench'
+sys.path.insert(0, str(BENCH))
+
+import bench_graph  # noqa: E402  (bench/ is not a package)
+
+
+def ring(*args):
+    return subprocess.run([sys.executable, str(BENCH / 'relay_ring.py'), *args],
+                          capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.parametrize('extra, what', [([], '3 processes'),
+                                         (['--in-process'], '3 nodes in one process')])
+def test_relay_ring_completes_and_prints_a_rate(extra, what):
+    run = ring('--processes', '3', '--seconds', '0.2', *extra)
+    assert run.returncode == 0, run.stderr
+    assert re.fullmatch(rf'relay ring, {what}: \d+ rounds/s\n', run.stdout)
+
+
+def test_relay_ring_refuses_a_ring_of_one_in_one_line():
+    run = ring('--processes', '1')
+    assert run.returncode == 2
+    assert 'Traceback' not in run.stderr
+    assert run.stderr.strip().splitlines()[-1].endswith(
+        '--processes 1: a ring needs at least 2 nodes')
+
+
+def test_params_file_sets_the_rate_of_every_node_and_the_mode(tmp_path):
+    document = yaml.safe_load(open(bench_graph.params_file(750.0, False, tmp_path)))
+    assert {'/**', 'sim_node', 'sensor_acquisition', 'tip_laser', 'ppf_controller',
+            'actuator_driver'} <= set(document)
+    assert all(s['ros__parameters']['sample_rate_hz'] == 750.0 for s in document.values())
+    assert document['sim_node']['ros__parameters']['lockstep'] is False
+    lockstep = yaml.safe_load(open(bench_graph.params_file(750.0, True, tmp_path)))
+    assert lockstep['sim_node']['ros__parameters']['lockstep'] is True
+
+
+@pytest.mark.parametrize('lockstep', [False, True])
+def test_graph_run_reports_the_samples_of_the_rate_asked(lockstep):
+    run = bench_graph.graph_run(250.0, lockstep, True, 0.2)
+    assert run.samples == 50  # 0.2 s at 250 Hz: the rate reached sim_node
+    assert run.wall_s > 0 and 0 <= run.misses <= run.samples
+
+
+def test_fixed_work_runs_its_samples():
+    run, p50_s, p99_s = bench_graph.fixed_work(1000.0, 0.01)
+    assert run.samples == 10 and 0 <= run.misses <= 10
+    assert 0 < p50_s <= p99_s
+
+
+def test_sweep_stops_at_the_first_rate_behind_the_clock():
+    def run_at(rate_hz):  # keeps pace below 1 kHz, then falls behind
+        return bench_graph.Run(rate_hz, 1000, 0, 1000 / rate_hz * (1 if rate_hz < 1000 else 2))
+    runs = bench_graph.sweep(run_at, (250.0, 500.0, 1000.0, 2000.0))
+    assert [r.rate_hz for r in runs] == [250.0, 500.0, 1000.0]
+    assert bench_graph.highest_sustained(runs) == 500.0
+
+
+def test_highest_sustained_is_the_highest_rate_under_the_miss_limit():
+    runs = [bench_graph.Run(250.0, 1000, 5, 4.0), bench_graph.Run(500.0, 1000, 0, 2.0),
+            bench_graph.Run(1000.0, 1000, 1, 1.0)]  # 0.5 %, 0, 0.1 % (not under it)
+    assert bench_graph.highest_sustained(runs) == 500.0
+    assert bench_graph.highest_sustained(runs[:1]) is None
