@@ -24,6 +24,7 @@ import functools
 import importlib.metadata
 import os
 import re
+import signal
 import subprocess
 import sys
 import tempfile
@@ -128,12 +129,17 @@ def graph_run(rate_hz, lockstep, composed, duration_s):
         command = [SHEARPIEZO, 'graph', 'up', '--config',
                    params_file(rate_hz, lockstep, directory), '--duration', str(duration_s),
                    *mode_flags(lockstep), *(['--composed'] if composed else [])]
-        run = subprocess.run(command, capture_output=True, text=True,
-                             timeout=60 + 20 * duration_s)
-    found = FINISHED.search(run.stderr + run.stdout)
-    if run.returncode or not found:
-        tail = (run.stderr or run.stdout).strip().splitlines()[-3:]
-        raise RuntimeError(f'{" ".join(command)} -> exit {run.returncode}: ' + ' | '.join(tail))
+        graph = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                 text=True)
+        try:
+            output = graph.communicate(timeout=120 + 20 * duration_s)[0]
+        except subprocess.TimeoutExpired:  # Ctrl-C, as a user would: graph up stops its nodes
+            graph.send_signal(signal.SIGINT)
+            output = graph.communicate()[0] + '\n(timed out)'
+    found = FINISHED.search(output)
+    if graph.returncode or not found:
+        tail = output.strip().splitlines()[-3:]
+        raise RuntimeError(f'{" ".join(command)} -> exit {graph.returncode}: ' + ' | '.join(tail))
     samples, wall_s, misses = found.groups()
     return Run(rate_hz, int(samples), int(misses), float(wall_s))
 
@@ -184,7 +190,11 @@ def sweep(run_at, rates_hz):
     machine they are not monotonic in the rate (a short sleep can be woken sooner)."""
     runs = []
     for rate_hz in rates_hz:
-        runs.append(run_at(rate_hz))
+        try:
+            runs.append(run_at(rate_hz))
+        except RuntimeError as error:  # keep what the sweep has; say why it ends here
+            print(f'  at {rate_hz:g} Hz the run failed, the sweep ends: {error}')
+            break
         if runs[-1].pace < PACE_LIMIT:
             break
     return runs
@@ -196,6 +206,8 @@ def highest_sustained(runs):
 
 
 def describe_sweep(label, runs):
+    if not runs:
+        return f'{label}: no run completed'
     rows = [f'{run.rate_hz:g} Hz {run.misses}/{run.samples} ({run.misses / run.samples:.2%})'
             + ('' if run.pace >= PACE_LIMIT else f' behind the clock, pace {run.pace:.2f}')
             for run in runs]
@@ -210,28 +222,24 @@ def ratio(graph, floor):
     return f'{graph / floor:.2f}' if graph and floor else 'n/a'
 
 
-def main(argv=None):
-    sys.stdout.reconfigure(line_buffering=True)  # in order with the nodes' log lines
-    plan = QUICK if '--quick' in (argv or sys.argv[1:]) or os.environ.get('BENCH_QUICK') \
-        else Plan()
-    print(f'machine: {machine()}')
-    print(f'load average at start: {load_average()}')
-
+def report_lockstep(plan):
+    """Lockstep steps/s beside the relay rings of the same topology."""
     separate = lockstep_steps_per_s(False, plan.lockstep_s)
     composed = lockstep_steps_per_s(True, plan.lockstep_s)
     rings = {(n, in_process): relay_ring.rounds_per_s(n, plan.ring_s, in_process)
              for in_process in (False, True) for n in plan.rings}
     for (n, in_process), rate in rings.items():
         print(f'floor, relay ring of {relay_ring.describe(n, in_process)}: '
-              f'{rate:8.0f} rounds/s')
-    ring, ring_in_process = rings[(5, False)], rings[(5, True)]
-    print(f'lockstep, five processes: {separate:8.0f} steps/s = '
-          f'{separate / RATE_HZ:.2f} x real time at {RATE_HZ:.0f} Hz, '
-          f'{ratio(separate, ring)} of the 5-process ring')
-    print(f'lockstep, composed:       {composed:8.0f} steps/s = '
-          f'{composed / RATE_HZ:.2f} x real time at {RATE_HZ:.0f} Hz, '
-          f'{ratio(composed, ring_in_process)} of the 5-node in-process ring')
+              f'{rate:.0f} rounds/s')
+    for label, steps, ring, ring_label in (
+            ('five processes', separate, rings.get((5, False)), '5-process ring'),
+            ('composed', composed, rings.get((5, True)), '5-node in-process ring')):
+        print(f'lockstep, {label}: {steps:.0f} steps/s = {steps / RATE_HZ:.2f} x real time '
+              f'at {RATE_HZ:.0f} Hz; graph/floor = {ratio(steps, ring)} of the {ring_label}')
 
+
+def report_realtime(plan):
+    """Composed at 2 kHz beside the fixed work at 2 kHz, for the same time."""
     samples, misses, latency = realtime_composed(plan.realtime_s)
     print(f'real time {RATE_HZ:.0f} Hz composed, {samples} samples: {misses} deadline misses '
           f'({misses / samples:.2%}), latency of the answers in time p50 '
@@ -241,6 +249,9 @@ def main(argv=None):
           f'samples: takes p50 {p50 * 1e6:.0f} us, p99 {p99 * 1e6:.0f} us; '
           f'{run.misses} misses ({run.misses / run.samples:.2%})')
 
+
+def report_sweeps(plan):
+    """The highest sustained real-time rate of the graph and of the fixed-work floor."""
     sweeps = {
         'real time, five processes': sweep(
             lambda r: graph_run(r, False, False, plan.sweep_s), plan.rates_hz),
@@ -252,8 +263,19 @@ def main(argv=None):
         print(describe_sweep(f'{label}, {plan.sweep_s:g} s per rate', runs))
     floor = highest_sustained(sweeps['floor, fixed work'])
     for label in ('real time, five processes', 'real time, composed'):
-        print(f'{label}: sustained rate / fixed-work floor = '
-              f'{ratio(highest_sustained(sweeps[label]), floor)}')
+        print(f'{label}: graph/floor = {ratio(highest_sustained(sweeps[label]), floor)} '
+              'of the fixed-work floor\'s highest rate under 0.1 %')
+
+
+def main(argv=None):
+    sys.stdout.reconfigure(line_buffering=True)  # in order with the nodes' log lines
+    quick = '--quick' in (sys.argv[1:] if argv is None else argv)
+    plan = QUICK if quick or os.environ.get('BENCH_QUICK') else Plan()
+    print(f'machine: {machine()}')
+    print(f'load average at start: {load_average()}')
+    report_lockstep(plan)
+    report_realtime(plan)
+    report_sweeps(plan)
     print(f'load average at end: {load_average()}')
 
 

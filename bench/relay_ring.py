@@ -116,12 +116,12 @@ class Origin(common.RigNode):
 
 def run_role(role, size, seconds, index):
     """This process's part of the ring: 'relay' (``index``), 'origin', or 'all' nodes."""
+    relays = {'origin': [], 'relay': [index], 'all': range(1, size)}[role]
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     try:
-        origin = Origin(size, seconds) if role in ('origin', 'all') else None
-        relays = [Relay(i, size) for i in (range(1, size) if role == 'all' else [index])
-                  if role != 'origin']
-        common.spin_nodes([n for n in (origin, *relays) if n is not None])
+        origin = None if role == 'relay' else Origin(size, seconds)
+        nodes = [Relay(i, size) for i in relays] + ([origin] if origin else [])
+        common.spin_nodes(nodes)
     finally:
         rclpy.try_shutdown()
     if origin is None:

@@ -74,3 +74,14 @@ def test_highest_sustained_is_the_highest_rate_under_the_miss_limit():
             bench_graph.Run(1000.0, 1000, 1, 1.0)]  # 0.5 %, 0, 0.1 % (not under it)
     assert bench_graph.highest_sustained(runs) == 500.0
     assert bench_graph.highest_sustained(runs[:1]) is None
+
+
+def test_sweep_keeps_its_runs_when_a_run_fails(capsys):
+    def run_at(rate_hz):
+        if rate_hz > 500:
+            raise RuntimeError('sim_node exited with 1')
+        return bench_graph.Run(rate_hz, 1000, 0, 1000 / rate_hz)
+    runs = bench_graph.sweep(run_at, (250.0, 500.0, 1000.0, 2000.0))
+    assert [r.rate_hz for r in runs] == [250.0, 500.0]
+    assert 'at 1000 Hz the run failed, the sweep ends: sim_node exited with 1' in \
+        capsys.readouterr().out
