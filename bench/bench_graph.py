@@ -7,7 +7,8 @@ The graph:
 * real time at 2 kHz, composed, 30 s: deadline misses and the sensor-to-actuator latency
   (sim_node publishing a sample to receiving the driver's answer in time), p50 and p99;
 * the highest real-time rate with under 0.1 % deadline misses, five processes and
-  composed: a sweep of short runs at rising rates, up to the first that misses more.
+  composed: a sweep of short runs at rising rates, up to the first that falls behind
+  the clock.
 The floors:
 * the relay ring (``relay_ring.py``): the graph's message, QoS and executor passed round
   4 or 5 nodes that do no work, in separate processes and in one;
@@ -111,16 +112,17 @@ def params_file(rate_hz, lockstep, directory):
 
 
 @functools.lru_cache
-def graph_up_help():
-    return subprocess.run([SHEARPIEZO, 'graph', 'up', '--help'], capture_output=True,
-                          text=True, check=True).stdout
+def graph_up_options():
+    shown = subprocess.run([SHEARPIEZO, 'graph', 'up', '--help'], capture_output=True,
+                           text=True, check=True).stdout
+    return set(re.findall(r'--[\w-]+', shown))
 
 
 def mode_flags(lockstep):
     """The graph-up flag that selects the mode, where this version has one: the params
     file says it too, but the override a default mode writes would win over it."""
     flag = '--lockstep' if lockstep else '--realtime'
-    return [flag] if flag in graph_up_help() else []
+    return [flag] if flag in graph_up_options() else []
 
 
 def graph_run(rate_hz, lockstep, composed, duration_s):

@@ -85,3 +85,12 @@ def test_sweep_keeps_its_runs_when_a_run_fails(capsys):
     assert [r.rate_hz for r in runs] == [250.0, 500.0]
     assert 'at 1000 Hz the run failed, the sweep ends: sim_node exited with 1' in \
         capsys.readouterr().out
+
+
+def test_mode_flags_follow_what_graph_up_offers(monkeypatch):
+    monkeypatch.setattr(bench_graph, 'graph_up_options', lambda: {'--config', '--realtime'})
+    assert bench_graph.mode_flags(False) == ['--realtime']
+    assert bench_graph.mode_flags(True) == []  # lockstep is then the default
+    monkeypatch.setattr(bench_graph, 'graph_up_options', lambda: {'--config', '--lockstep'})
+    assert bench_graph.mode_flags(True) == ['--lockstep']
+    assert bench_graph.mode_flags(False) == []
