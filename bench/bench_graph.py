@@ -186,19 +186,28 @@ def fixed_work(rate_hz, duration_s, work=WORK):
 
 
 # -- sweeps and report ---------------------------------------------------------------
-def sweep(run_at, rates_hz):
-    """``run_at(rate)`` at rising rates, up to the first that falls behind the clock (the
-    CPU is short: higher rates fall further). Misses alone do not stop it: on a shared
-    machine they are not monotonic in the rate (a short sleep can be woken sooner)."""
-    runs = []
-    for rate_hz in rates_hz:
-        try:
-            runs.append(run_at(rate_hz))
-        except RuntimeError as error:  # keep what the sweep has; say why it ends here
-            print(f'  at {rate_hz:g} Hz the run failed, the sweep ends: {error}')
-            break
-        if runs[-1].pace < PACE_LIMIT:
-            break
+def sweep(columns):
+    """Run each of ``columns`` ({label: (run_at(rate) -> Run, rates)}) at rising rates.
+
+    All columns take their turn at one rate before the next rate, so that the load of a
+    shared machine weighs on the graph and on its floor alike. A column ends at its first
+    rate behind the clock (the CPU is short: higher rates fall further) or at a failed
+    run. Misses alone do not end it: under load they are not monotonic in the rate.
+    Returns {label: [Run, ...]}.
+    """
+    runs, ended = {label: [] for label in columns}, set()
+    for rate_hz in sorted({rate for _, rates in columns.values() for rate in rates}):
+        for label, (run_at, rates) in columns.items():
+            if label in ended or rate_hz not in rates:
+                continue
+            try:
+                runs[label].append(run_at(rate_hz))
+            except RuntimeError as error:  # keep what the sweep has; say why it ends here
+                print(f'  {label} at {rate_hz:g} Hz failed, its sweep ends: {error}')
+                ended.add(label)
+                continue
+            if runs[label][-1].pace < PACE_LIMIT:
+                ended.add(label)
     return runs
 
 
@@ -207,17 +216,29 @@ def highest_sustained(runs):
     return max((run.rate_hz for run in runs if run.sustained), default=None)
 
 
-def describe_sweep(label, runs):
-    if not runs:
-        return f'{label}: no run completed'
-    rows = [f'{run.rate_hz:g} Hz {run.misses}/{run.samples} ({run.misses / run.samples:.2%})'
-            + ('' if run.pace >= PACE_LIMIT else f' behind the clock, pace {run.pace:.2f}')
-            for run in runs]
+def describe_run(run):
+    cell = f'{run.misses}/{run.samples} ({run.misses / run.samples:.2%})'
+    return cell if run.pace >= PACE_LIMIT else f'{cell} behind, pace {run.pace:.2f}'
+
+
+def sweep_table(runs):
+    """Lines: one per rate, a column per label (deadline misses / samples)."""
+    width = 34
+    rates = sorted({run.rate_hz for column in runs.values() for run in column})
+    lines = ['  rate [Hz] ' + ''.join(f'{label:<{width}s}' for label in runs)]
+    for rate_hz in rates:
+        cells = [next((describe_run(r) for r in column if r.rate_hz == rate_hz), '-')
+                 for column in runs.values()]
+        lines.append(f'  {rate_hz:<9g} ' + ''.join(f'{cell:<{width}s}' for cell in cells))
+    return lines
+
+
+def describe_highest(label, runs):
     best = highest_sustained(runs)
-    verdict = f'highest under 0.1 %: {best:g} Hz' if best else 'none under 0.1 %'
-    if best == runs[-1].rate_hz:  # the list ran out first: the real limit is higher
-        verdict += ', the highest rate tried'
-    return f'{label}: {verdict}; misses ' + ', '.join(rows)
+    if best is None:
+        return f'{label}: none of the rates tried'
+    tried_all = best == runs[-1].rate_hz  # the list ran out first: the limit is higher
+    return f'{label}: {best:g} Hz' + (' (the highest tried)' if tried_all else '')
 
 
 def ratio(graph, floor):
@@ -254,19 +275,20 @@ def report_realtime(plan):
 
 def report_sweeps(plan):
     """The highest sustained real-time rate of the graph and of the fixed-work floor."""
-    sweeps = {
-        'real time, five processes': sweep(
-            lambda r: graph_run(r, False, False, plan.sweep_s), plan.rates_hz),
-        'real time, composed': sweep(
-            lambda r: graph_run(r, False, True, plan.sweep_s), plan.rates_hz),
-        'floor, fixed work': sweep(
-            lambda r: fixed_work(r, plan.sweep_s)[0], plan.floor_rates_hz)}
-    for label, runs in sweeps.items():
-        print(describe_sweep(f'{label}, {plan.sweep_s:g} s per rate', runs))
-    floor = highest_sustained(sweeps['floor, fixed work'])
-    for label in ('real time, five processes', 'real time, composed'):
-        print(f'{label}: graph/floor = {ratio(highest_sustained(sweeps[label]), floor)} '
-              'of the fixed-work floor\'s highest rate under 0.1 %')
+    columns = {
+        'five processes': (lambda r: graph_run(r, False, False, plan.sweep_s), plan.rates_hz),
+        'composed': (lambda r: graph_run(r, False, True, plan.sweep_s), plan.rates_hz),
+        'floor: fixed work': (lambda r: fixed_work(r, plan.sweep_s)[0], plan.floor_rates_hz)}
+    runs = sweep(columns)
+    print(f'real-time sweep, {plan.sweep_s:g} s per rate: deadline misses / samples')
+    print('\n'.join(sweep_table(runs)))
+    print('highest rate with under 0.1 % misses, keeping pace with the clock:')
+    for label, column in runs.items():
+        print('  ' + describe_highest(label, column))
+    floor = highest_sustained(runs['floor: fixed work'])
+    for label in ('five processes', 'composed'):
+        print(f'  {label}: graph/floor = {ratio(highest_sustained(runs[label]), floor)} '
+              'of the fixed-work floor\'s rate')
 
 
 def main(argv=None):

@@ -61,12 +61,28 @@ def test_fixed_work_runs_its_samples():
     assert 0 < p50_s <= p99_s
 
 
-def test_sweep_stops_at_the_first_rate_behind_the_clock():
-    def run_at(rate_hz):  # keeps pace below 1 kHz, then falls behind
-        return bench_graph.Run(rate_hz, 1000, 0, 1000 / rate_hz * (1 if rate_hz < 1000 else 2))
-    runs = bench_graph.sweep(run_at, (250.0, 500.0, 1000.0, 2000.0))
-    assert [r.rate_hz for r in runs] == [250.0, 500.0, 1000.0]
-    assert bench_graph.highest_sustained(runs) == 500.0
+def test_sweep_ends_a_column_at_its_first_rate_behind_the_clock():
+    def behind_from(limit_hz):  # keeps pace below limit_hz, then falls behind
+        return lambda rate_hz: bench_graph.Run(
+            rate_hz, 1000, 0, 1000 / rate_hz * (1 if rate_hz < limit_hz else 2))
+    runs = bench_graph.sweep({'graph': (behind_from(1000), (250.0, 500.0, 1000.0, 2000.0)),
+                              'floor': (behind_from(1e9), (500.0, 2000.0, 4000.0))})
+    assert [r.rate_hz for r in runs['graph']] == [250.0, 500.0, 1000.0]
+    assert [r.rate_hz for r in runs['floor']] == [500.0, 2000.0, 4000.0]
+    assert bench_graph.highest_sustained(runs['graph']) == 500.0
+    assert bench_graph.highest_sustained(runs['floor']) == 4000.0
+
+
+def test_sweep_runs_every_column_at_a_rate_before_the_next_rate():
+    order = []
+
+    def run_at(label):
+        def run(rate_hz):
+            order.append((rate_hz, label))
+            return bench_graph.Run(rate_hz, 1000, 0, 1000 / rate_hz)
+        return run
+    bench_graph.sweep({'a': (run_at('a'), (250.0, 500.0)), 'b': (run_at('b'), (250.0, 500.0))})
+    assert order == [(250.0, 'a'), (250.0, 'b'), (500.0, 'a'), (500.0, 'b')]
 
 
 def test_highest_sustained_is_the_highest_rate_under_the_miss_limit():
@@ -76,14 +92,14 @@ def test_highest_sustained_is_the_highest_rate_under_the_miss_limit():
     assert bench_graph.highest_sustained(runs[:1]) is None
 
 
-def test_sweep_keeps_its_runs_when_a_run_fails(capsys):
+def test_sweep_keeps_a_columns_runs_when_a_run_fails(capsys):
     def run_at(rate_hz):
         if rate_hz > 500:
             raise RuntimeError('sim_node exited with 1')
         return bench_graph.Run(rate_hz, 1000, 0, 1000 / rate_hz)
-    runs = bench_graph.sweep(run_at, (250.0, 500.0, 1000.0, 2000.0))
-    assert [r.rate_hz for r in runs] == [250.0, 500.0]
-    assert 'at 1000 Hz the run failed, the sweep ends: sim_node exited with 1' in \
+    runs = bench_graph.sweep({'graph': (run_at, (250.0, 500.0, 1000.0, 2000.0))})
+    assert [r.rate_hz for r in runs['graph']] == [250.0, 500.0]
+    assert 'graph at 1000 Hz failed, its sweep ends: sim_node exited with 1' in \
         capsys.readouterr().out
 
 
