@@ -11,7 +11,8 @@ The graph:
   the clock.
 The floors:
 * the relay ring (``relay_ring.py``): the graph's message, QoS and executor passed round
-  4 or 5 nodes that do no work, in separate processes and in one;
+  nodes that do no work, in separate processes and in one: the graph's shape (a loop of
+  four, one node off it) and a loop of all five;
 * a fixed piece of Python work (about the composed graph's cost per sample) once per
   period: at 2 kHz for 30 s, and swept like the graph.
 The ratios graph/floor say how much of what this machine allows the graph uses, which
@@ -56,7 +57,9 @@ class Plan:
     rates_hz: tuple = (250.0, 500.0, 1000.0, 1500.0, 2000.0, 3000.0, 4000.0)
     floor_rates_hz: tuple = (250.0, 500.0, 1000.0, 1500.0, 2000.0, 3000.0, 4000.0, 6000.0,
                              8000.0)
-    rings: tuple = (4, 5)  # nodes: the loop's four hops; all five processes of the graph
+    # (ring nodes, listeners): the graph's shape (a loop of 4, tip_laser off it), and all
+    # five processes in the loop
+    rings: tuple = ((4, 1), (5, 0))
 
 
 QUICK = Plan(lockstep_s=1.0, ring_s=0.5, realtime_s=2.0, sweep_s=2.0,
@@ -223,14 +226,14 @@ def describe_run(run):
 
 def sweep_table(runs):
     """Lines: one per rate, a column per label (deadline misses / samples)."""
-    width = 34
+    width = 38
     rates = sorted({run.rate_hz for column in runs.values() for run in column})
     lines = ['  rate [Hz] ' + ''.join(f'{label:<{width}s}' for label in runs)]
     for rate_hz in rates:
         cells = [next((describe_run(r) for r in column if r.rate_hz == rate_hz), '-')
                  for column in runs.values()]
         lines.append(f'  {rate_hz:<9g} ' + ''.join(f'{cell:<{width}s}' for cell in cells))
-    return lines
+    return [line.rstrip() for line in lines]
 
 
 def describe_highest(label, runs):
@@ -246,19 +249,22 @@ def ratio(graph, floor):
 
 
 def report_lockstep(plan):
-    """Lockstep steps/s beside the relay rings of the same topology."""
-    separate = lockstep_steps_per_s(False, plan.lockstep_s)
-    composed = lockstep_steps_per_s(True, plan.lockstep_s)
-    rings = {(n, in_process): relay_ring.rounds_per_s(n, plan.ring_s, in_process)
-             for in_process in (False, True) for n in plan.rings}
-    for (n, in_process), rate in rings.items():
-        print(f'floor, relay ring of {relay_ring.describe(n, in_process)}: '
+    """Lockstep steps/s beside the relay rings, in separate processes and in one."""
+    steps = {False: lockstep_steps_per_s(False, plan.lockstep_s),
+             True: lockstep_steps_per_s(True, plan.lockstep_s)}
+    rings = {((ring, listeners), in_process):
+             relay_ring.rounds_per_s(ring, plan.ring_s, listeners, in_process)
+             for in_process in (False, True) for ring, listeners in plan.rings}
+    for (shape, in_process), rate in rings.items():
+        print(f'floor, relay ring of {relay_ring.describe(*shape, in_process)}: '
               f'{rate:.0f} rounds/s')
-    for label, steps, ring, ring_label in (
-            ('five processes', separate, rings.get((5, False)), '5-process ring'),
-            ('composed', composed, rings.get((5, True)), '5-node in-process ring')):
-        print(f'lockstep, {label}: {steps:.0f} steps/s = {steps / RATE_HZ:.2f} x real time '
-              f'at {RATE_HZ:.0f} Hz; graph/floor = {ratio(steps, ring)} of the {ring_label}')
+    for in_process, label in ((False, 'five processes'), (True, 'composed')):
+        ratios = ', '.join(f'{ratio(steps[in_process], rate)} of the ring of '
+                           f'{relay_ring.describe(*shape, in_process)}'
+                           for (shape, where), rate in rings.items() if where == in_process)
+        print(f'lockstep, {label}: {steps[in_process]:.0f} steps/s = '
+              f'{steps[in_process] / RATE_HZ:.2f} x real time at {RATE_HZ:.0f} Hz; '
+              f'graph/floor = {ratios}')
 
 
 def report_realtime(plan):

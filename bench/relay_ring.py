@@ -1,17 +1,20 @@
 """The machine's floor for the node graph: a ring of nodes that only relay, nothing else.
 
-One origin and ``processes - 1`` relays pass one control-path message round a ring
-(node i subscribes ``/bench_ring/hop_i`` and publishes ``hop_(i+1) mod N``). Everything
-but the work is the graph's own: ``geometry_msgs/Vector3Stamped`` as raw CDR bytes
-(``topics.scalar_callback`` / ``ScalarPublisher``), the control path's QoS, ``RigNode``
-and ``spin_nodes`` (EventsExecutor, the graph's GIL switch interval, gc frozen). The
-origin sends the next round as soon as the last one is back, so rounds per second is the
-fastest any lockstep graph of that many hops in series could step here.
+One origin and ``ring - 1`` relays pass one control-path message round a ring (node i
+subscribes ``/bench_ring/hop_i`` and publishes ``hop_(i+1) mod ring``); after each round
+the origin also sends one message to ``listeners`` nodes off the ring, as sim_node sends
+the tip displacement to tip_laser. ``--ring 4 --listeners 1`` is the graph's topology:
+five processes, a loop of four hops. Everything but the work is the graph's own:
+``geometry_msgs/Vector3Stamped`` as raw CDR bytes (``topics.scalar_callback`` /
+``ScalarPublisher``), the control path's QoS, ``RigNode`` and ``spin_nodes``
+(EventsExecutor, the graph's GIL switch interval, gc frozen). The origin sends the next
+round as soon as the last one is back, so rounds per second is the fastest a lockstep
+graph of that shape could step here.
 
-    python bench/relay_ring.py --processes 5 --seconds 5        # one process per node
-    python bench/relay_ring.py --processes 5 --in-process       # all nodes on one executor
+    python bench/relay_ring.py --ring 4 --listeners 1 --seconds 5   # one process per node
+    python bench/relay_ring.py --ring 5 --in-process                # all on one executor
 
-Prints ``relay ring, ...: R rounds/s (n rounds in t s)``; nothing is asserted.
+Prints ``relay ring, ...: R rounds/s``; nothing is asserted.
 """
 import argparse
 import dataclasses
@@ -44,6 +47,10 @@ def hop(index, size):
                                doc='relay ring (bench)')
 
 
+SIDE = dataclasses.replace(topics.TIP_DISPLACEMENT_TRUE, name='/bench_ring/side',
+                           doc='relay ring, off the ring (bench)')
+
+
 class Relay(common.RigNode):
     """Forward every message to the next hop, decoded and re-encoded as the nodes do."""
 
@@ -56,6 +63,17 @@ class Relay(common.RigNode):
         self._next.publish(value, stamp_ns, flag)
 
 
+class Listener(common.RigNode):
+    """Receive the origin's message off the ring, and do nothing with it."""
+
+    def __init__(self, index, **kwargs):
+        super().__init__(f'ring_listener_{index}', **kwargs)
+        self.subscribe_scalar(SIDE, self._receive)
+
+    def _receive(self, stamp_ns, value, flag):
+        pass
+
+
 class Origin(common.RigNode):
     """Send one round at a time; count the rounds completed in ``seconds`` of wall time.
 
@@ -64,15 +82,16 @@ class Origin(common.RigNode):
     circulates. ``result`` is (rounds, wall s) when done, ``error`` a sentence if not.
     """
 
-    def __init__(self, size, seconds, **kwargs):
+    def __init__(self, size, seconds, listeners, **kwargs):
         super().__init__('ring_origin', **kwargs)
-        self.seconds = seconds
+        self.seconds, self.listeners = seconds, listeners
         self.result = self.error = None
         self._round = 0
         self._created = self._last_back = time.monotonic()
         self._first_back = self._counting_since = None
         self._counted = 0
         self._next = self.scalar_publisher(hop(1, size))
+        self._side = self.scalar_publisher(SIDE) if listeners else None
         self.subscribe_scalar(hop(0, size), self._on_back)
         self.steady_timer(PROBE_PERIOD_S, self._watch)
 
@@ -96,6 +115,8 @@ class Origin(common.RigNode):
                 self.finished.set_result(True)
                 return
         self._send()
+        if self._side:  # after the next round has left, as sim_node's observations
+            self._side.publish(0.0, stamp_ns)
 
     def _watch(self):
         now = time.monotonic()
@@ -104,7 +125,7 @@ class Origin(common.RigNode):
         if self._first_back is None:
             if now - self._created > CLOSE_TIMEOUT_S:
                 self._fail(f'the ring did not close within {CLOSE_TIMEOUT_S:g} s')
-            else:
+            elif self.count_subscribers(SIDE.name) >= self.listeners:  # all there, as sim_node
                 self._send()
         elif now - self._last_back > STALL_S:
             self._fail(f'round {self._round} did not come back within {STALL_S:g} s')
@@ -114,13 +135,15 @@ class Origin(common.RigNode):
         self.finished.set_result(True)
 
 
-def run_role(role, size, seconds, index):
-    """This process's part of the ring: 'relay' (``index``), 'origin', or 'all' nodes."""
-    relays = {'origin': [], 'relay': [index], 'all': range(1, size)}[role]
+def run_role(role, size, listeners, seconds, index):
+    """This process's part: 'origin', 'relay' or 'listener' ``index``, or 'all' nodes."""
+    relays = {'relay': [index], 'all': range(1, size)}.get(role, [])
+    side = {'listener': [index], 'all': range(1, listeners + 1)}.get(role, [])
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     try:
-        origin = None if role == 'relay' else Origin(size, seconds)
-        nodes = [Relay(i, size) for i in relays] + ([origin] if origin else [])
+        origin = Origin(size, seconds, listeners) if role in ('origin', 'all') else None
+        nodes = [*(Relay(i, size) for i in relays), *(Listener(i) for i in side),
+                 *([origin] if origin else [])]
         common.spin_nodes(nodes)
     finally:
         rclpy.try_shutdown()
@@ -133,26 +156,28 @@ def run_role(role, size, seconds, index):
     return 0
 
 
-def rounds_per_s(processes, seconds, in_process=False):
-    """Rounds per second of a ring of ``processes`` nodes: one process each, or all in
-    one process (``in_process``). Raises RuntimeError with the ring's own reason."""
-    script = [sys.executable, os.path.abspath(__file__), '--processes', str(processes),
-              '--seconds', str(seconds)]
-    relays = [] if in_process else [
-        subprocess.Popen(script + ['--role', 'relay', '--index', str(i)],
-                         stdout=subprocess.DEVNULL, start_new_session=True)
-        for i in range(1, processes)]
-    output = tempfile.TemporaryFile('w+')  # a pipe could fill while we watch the relays
+def rounds_per_s(ring, seconds, listeners=0, in_process=False):
+    """Rounds per second of a ring of ``ring`` nodes with ``listeners`` off it: one
+    process each, or all in one process (``in_process``). Raises RuntimeError with the
+    ring's own reason."""
+    script = [sys.executable, os.path.abspath(__file__), '--ring', str(ring),
+              '--listeners', str(listeners), '--seconds', str(seconds)]
+    roles = [] if in_process else [('relay', i) for i in range(1, ring)] + [
+        ('listener', i) for i in range(1, listeners + 1)]
+    helpers = {f'{role} {i}': subprocess.Popen(
+        script + ['--role', role, '--index', str(i)], stdout=subprocess.DEVNULL,
+        start_new_session=True) for role, i in roles}
+    output = tempfile.TemporaryFile('w+')  # a pipe could fill while we watch the others
     origin = subprocess.Popen(script + ['--role', 'all' if in_process else 'origin'],
                               stdout=output, stderr=subprocess.STDOUT, start_new_session=True)
     try:
         while origin.poll() is None:  # a relay that dies would leave the origin waiting
-            dead = [i for i, relay in enumerate(relays, 1) if relay.poll() is not None]
-            if dead:
-                raise RuntimeError(f'relay {dead[0]} exited with {relays[dead[0] - 1].poll()}')
+            for name, proc in helpers.items():
+                if proc.poll() is not None:
+                    raise RuntimeError(f'{name} exited with {proc.returncode}')
             time.sleep(0.05)
     finally:
-        for proc in (origin, *relays):
+        for proc in (origin, *helpers.values()):
             stop_process(proc)
     output.seek(0)
     text = output.read()
@@ -163,41 +188,46 @@ def rounds_per_s(processes, seconds, in_process=False):
     return int(rounds) / float(wall_s)
 
 
-def describe(processes, in_process):
-    return (f'{processes} nodes in one process' if in_process
-            else f'{processes} processes')
+def describe(ring, listeners, in_process):
+    shape = f'{ring} nodes' + (f' + {listeners} off it' if listeners else '')
+    where = 'in one process' if in_process else f'{ring + listeners} processes'
+    return f'{shape}, {where}'
 
 
 def parse_args(argv):
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--processes', type=int, default=5,
+    parser.add_argument('--ring', type=int, default=4,
                         help='nodes in the ring, the origin included (>= 2)')
+    parser.add_argument('--listeners', type=int, default=0,
+                        help='nodes off the ring that receive one message per round')
     parser.add_argument('--seconds', type=float, default=5.0,
                         help='wall time counted, after the warm-up [s]')
     parser.add_argument('--in-process', action='store_true',
                         help='all nodes in one process on one executor')
-    parser.add_argument('--role', choices=('origin', 'relay', 'all'), help=argparse.SUPPRESS)
+    parser.add_argument('--role', choices=('origin', 'relay', 'listener', 'all'),
+                        help=argparse.SUPPRESS)
     parser.add_argument('--index', type=int, default=1, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
-    if args.processes < 2:
-        parser.error(f'--processes {args.processes}: a ring needs at least 2 nodes')
+    if args.ring < 2:
+        parser.error(f'--ring {args.ring}: a ring needs at least 2 nodes')
+    if args.listeners < 0:
+        parser.error(f'--listeners {args.listeners}: must be >= 0')
     if not args.seconds > 0:
         parser.error(f'--seconds {args.seconds:g}: must be > 0')
-    if not 1 <= args.index < args.processes:
-        parser.error(f'--index {args.index}: relays are numbered 1..{args.processes - 1}')
     return args
 
 
 def main(argv=None):
     args = parse_args(argv)
     if args.role:
-        return run_role(args.role, args.processes, args.seconds, args.index)
+        return run_role(args.role, args.ring, args.listeners, args.seconds, args.index)
     try:
-        rate = rounds_per_s(args.processes, args.seconds, args.in_process)
+        rate = rounds_per_s(args.ring, args.seconds, args.listeners, args.in_process)
     except RuntimeError as error:
         print(f'relay ring: {error}', file=sys.stderr)
         return 1
-    print(f'relay ring, {describe(args.processes, args.in_process)}: {rate:.0f} rounds/s')
+    print(f'relay ring of {describe(args.ring, args.listeners, args.in_process)}: '
+          f'{rate:.0f} rounds/s')
     return 0
 
 

@@ -22,20 +22,21 @@ def ring(*args):
                           capture_output=True, text=True, timeout=120)
 
 
-@pytest.mark.parametrize('extra, what', [([], '3 processes'),
-                                         (['--in-process'], '3 nodes in one process')])
+@pytest.mark.parametrize('extra, what', [
+    ([], '3 nodes, 3 processes'),
+    (['--listeners', '1'], '3 nodes \\+ 1 off it, 4 processes'),
+    (['--in-process', '--listeners', '1'], '3 nodes \\+ 1 off it, in one process')])
 def test_relay_ring_completes_and_prints_a_rate(extra, what):
-    run = ring('--processes', '3', '--seconds', '0.2', *extra)
+    run = ring('--ring', '3', '--seconds', '0.2', *extra)
     assert run.returncode == 0, run.stderr
-    assert re.fullmatch(rf'relay ring, {what}: \d+ rounds/s\n', run.stdout)
+    assert re.fullmatch(rf'relay ring of {what}: \d+ rounds/s\n', run.stdout)
 
 
 def test_relay_ring_refuses_a_ring_of_one_in_one_line():
-    run = ring('--processes', '1')
+    run = ring('--ring', '1')
     assert run.returncode == 2
     assert 'Traceback' not in run.stderr
-    assert run.stderr.strip().splitlines()[-1].endswith(
-        '--processes 1: a ring needs at least 2 nodes')
+    assert run.stderr.strip().splitlines()[-1].endswith('--ring 1: a ring needs at least 2 nodes')
 
 
 def test_params_file_sets_the_rate_of_every_node_and_the_mode(tmp_path):
