@@ -259,8 +259,8 @@ def report_lockstep(plan):
         print(f'floor, relay ring of {relay_ring.describe(*shape, in_process)}: '
               f'{rate:.0f} rounds/s')
     for in_process, label in ((False, 'five processes'), (True, 'composed')):
-        ratios = ', '.join(f'{ratio(steps[in_process], rate)} of the ring of '
-                           f'{relay_ring.describe(*shape, in_process)}'
+        ratios = ', '.join(f'{ratio(steps[in_process], rate)} x ring '
+                           f'({relay_ring.describe(*shape, in_process)})'
                            for (shape, where), rate in rings.items() if where == in_process)
         print(f'lockstep, {label}: {steps[in_process]:.0f} steps/s = '
               f'{steps[in_process] / RATE_HZ:.2f} x real time at {RATE_HZ:.0f} Hz; '
@@ -286,7 +286,8 @@ def report_sweeps(plan):
         'composed': (lambda r: graph_run(r, False, True, plan.sweep_s), plan.rates_hz),
         'floor: fixed work': (lambda r: fixed_work(r, plan.sweep_s)[0], plan.floor_rates_hz)}
     runs = sweep(columns)
-    print(f'real-time sweep, {plan.sweep_s:g} s per rate: deadline misses / samples')
+    print(f'real-time sweep, {plan.sweep_s:g} s per rate, deadline misses / samples '
+          f'(load average before it: {load_average()}):')
     print('\n'.join(sweep_table(runs)))
     print('highest rate with under 0.1 % misses, keeping pace with the clock:')
     for label, column in runs.items():
