@@ -128,8 +128,13 @@ def mode_flags(lockstep):
     return [flag] if flag in graph_up_options() else []
 
 
-def graph_run(rate_hz, lockstep, composed, duration_s):
-    """``shearpiezo graph up`` for ``duration_s`` of simulated time; sim_node's last line."""
+def graph_run(rate_hz, lockstep, composed, duration_s, attempts=2):
+    """``shearpiezo graph up`` for ``duration_s`` of simulated time; sim_node's last line.
+
+    A run that has not finished in ``60 + 10 * duration_s`` s wall is stopped with
+    Ctrl-C, as a user would, and tried once more, saying so (once in a few dozen runs on
+    the loaded machine, a five-process graph sat there without a line for minutes).
+    """
     with tempfile.TemporaryDirectory() as directory:
         command = [SHEARPIEZO, 'graph', 'up', '--config',
                    params_file(rate_hz, lockstep, directory), '--duration', str(duration_s),
@@ -137,10 +142,14 @@ def graph_run(rate_hz, lockstep, composed, duration_s):
         graph = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                  text=True)
         try:
-            output = graph.communicate(timeout=120 + 20 * duration_s)[0]
-        except subprocess.TimeoutExpired:  # Ctrl-C, as a user would: graph up stops its nodes
+            output = graph.communicate(timeout=60 + 10 * duration_s)[0]
+        except subprocess.TimeoutExpired:  # graph up stops its nodes on SIGINT
             graph.send_signal(signal.SIGINT)
             output = graph.communicate()[0] + '\n(timed out)'
+            if attempts > 1:
+                print(f'  (graph up {"lockstep" if lockstep else "real time"} at '
+                      f'{rate_hz:g} Hz{", composed" if composed else ""} timed out; once more)')
+                return graph_run(rate_hz, lockstep, composed, duration_s, attempts - 1)
     found = FINISHED.search(output)
     if graph.returncode or not found:
         tail = output.strip().splitlines()[-3:]
