@@ -158,11 +158,6 @@ def graph_run(rate_hz, lockstep, composed, duration_s, attempts=2):
     return Run(rate_hz, int(samples), int(misses), float(wall_s))
 
 
-def lockstep_steps_per_s(composed, duration_s):
-    run = graph_run(RATE_HZ, True, composed, duration_s)
-    return run.samples / run.wall_s
-
-
 def realtime_composed(duration_s):
     """Real time at 2 kHz in this process, for the latency only the node itself sees."""
     from shearpiezo_ros.nodes import common, graph_nodes
@@ -259,20 +254,23 @@ def ratio(graph, floor):
 
 def report_lockstep(plan):
     """Lockstep steps/s beside the relay rings, in separate processes and in one."""
-    steps = {False: lockstep_steps_per_s(False, plan.lockstep_s),
-             True: lockstep_steps_per_s(True, plan.lockstep_s)}
-    rings = {((ring, listeners), in_process):
-             relay_ring.rounds_per_s(ring, plan.ring_s, listeners, in_process)
-             for in_process in (False, True) for ring, listeners in plan.rings}
-    for (shape, in_process), rate in rings.items():
-        print(f'floor, relay ring of {relay_ring.describe(*shape, in_process)}: '
-              f'{rate:.0f} rounds/s')
+    runs = {composed: graph_run(RATE_HZ, True, composed, plan.lockstep_s)
+            for composed in (False, True)}
+    rings = {}
+    for in_process in (False, True):
+        for ring, listeners in plan.rings:
+            rate, longest_s = relay_ring.rounds_per_s(ring, plan.ring_s, listeners, in_process)
+            rings[(ring, listeners), in_process] = rate
+            print(f'floor, relay ring of {relay_ring.describe(ring, listeners, in_process)}: '
+                  f'{rate:.0f} rounds/s, longest round {longest_s * 1e3:.1f} ms')
     for in_process, label in ((False, 'five processes'), (True, 'composed')):
-        ratios = ', '.join(f'{ratio(steps[in_process], rate)} x ring '
+        run = runs[in_process]
+        steps = run.samples / run.wall_s
+        ratios = ', '.join(f'{ratio(steps, rate)} x ring '
                            f'({relay_ring.describe(*shape, in_process)})'
                            for (shape, where), rate in rings.items() if where == in_process)
-        print(f'lockstep, {label}: {steps[in_process]:.0f} steps/s = '
-              f'{steps[in_process] / RATE_HZ:.2f} x real time at {RATE_HZ:.0f} Hz; '
+        print(f'lockstep, {label}: {steps:.0f} steps/s = {steps / RATE_HZ:.2f} x real time '
+              f'at {RATE_HZ:.0f} Hz ({run.misses} steps on the lockstep timeout); '
               f'graph/floor = {ratios}')
 
 

@@ -37,8 +37,9 @@ from shearpiezo_ros.nodes import common  # noqa: E402
 WARMUP_S = 0.5  # after the first round: discovery settles, as sim_node's start_delay_s
 PROBE_PERIOD_S = 0.1  # until the ring closes, a probe round is sent this often
 CLOSE_TIMEOUT_S = 30.0  # the ring must close within this, else the run fails
-STALL_S = 5.0  # once closed, a round must come back within this
-RESULT = re.compile(r'(\d+) rounds in ([\d.]+) s')
+STALL_S = 30.0  # once closed, a round must come back within this (a lost message is
+# repaired only at the writer's next heartbeat, seconds later)
+RESULT = re.compile(r'(\d+) rounds in ([\d.]+) s, longest ([\d.]+) ms')
 
 
 def hop(index, size):
@@ -89,7 +90,7 @@ class Origin(common.RigNode):
         self._round = 0
         self._created = self._last_back = time.monotonic()
         self._first_back = self._counting_since = None
-        self._counted = 0
+        self._counted, self._longest_s = 0, 0.0
         self._next = self.scalar_publisher(hop(1, size))
         self._side = self.scalar_publisher(SIDE) if listeners else None
         self.subscribe_scalar(hop(0, size), self._on_back)
@@ -97,6 +98,7 @@ class Origin(common.RigNode):
 
     def _send(self):
         self._round += 1
+        self._sent_at = time.monotonic()
         self._next.publish(0.0, self._round)
 
     def _on_back(self, stamp_ns, _value, _flag):
@@ -110,8 +112,9 @@ class Origin(common.RigNode):
                 self._counting_since = now
         else:
             self._counted += 1
+            self._longest_s = max(self._longest_s, now - self._sent_at)
             if now - self._counting_since >= self.seconds:
-                self.result = (self._counted, now - self._counting_since)
+                self.result = (self._counted, now - self._counting_since, self._longest_s * 1e3)
                 self.finished.set_result(True)
                 return
         self._send()
@@ -152,14 +155,14 @@ def run_role(role, size, listeners, seconds, index):
     if origin.error:
         print(origin.error, file=sys.stderr)
         return 1
-    print('%d rounds in %.3f s' % origin.result)
+    print('%d rounds in %.3f s, longest %.3f ms' % origin.result)
     return 0
 
 
 def rounds_per_s(ring, seconds, listeners=0, in_process=False):
-    """Rounds per second of a ring of ``ring`` nodes with ``listeners`` off it: one
-    process each, or all in one process (``in_process``). Raises RuntimeError with the
-    ring's own reason."""
+    """Rounds per second of a ring of ``ring`` nodes with ``listeners`` off it, one
+    process each or all in one process (``in_process``), and the longest round [s] (a
+    stall shows there). Raises RuntimeError with the ring's own reason."""
     script = [sys.executable, os.path.abspath(__file__), '--ring', str(ring),
               '--listeners', str(listeners), '--seconds', str(seconds)]
     roles = [] if in_process else [('relay', i) for i in range(1, ring)] + [
@@ -184,8 +187,8 @@ def rounds_per_s(ring, seconds, listeners=0, in_process=False):
     found = RESULT.search(text)
     if origin.returncode or not found:
         raise RuntimeError((text.strip() or f'exit {origin.returncode}').splitlines()[-1])
-    rounds, wall_s = found.groups()
-    return int(rounds) / float(wall_s)
+    rounds, wall_s, longest_ms = found.groups()
+    return int(rounds) / float(wall_s), float(longest_ms) / 1e3
 
 
 def describe(ring, listeners, in_process):
@@ -222,12 +225,13 @@ def main(argv=None):
     if args.role:
         return run_role(args.role, args.ring, args.listeners, args.seconds, args.index)
     try:
-        rate = rounds_per_s(args.ring, args.seconds, args.listeners, args.in_process)
+        rate, longest_s = rounds_per_s(args.ring, args.seconds, args.listeners,
+                                       args.in_process)
     except RuntimeError as error:
         print(f'relay ring: {error}', file=sys.stderr)
         return 1
     print(f'relay ring of {describe(args.ring, args.listeners, args.in_process)}: '
-          f'{rate:.0f} rounds/s')
+          f'{rate:.0f} rounds/s, longest round {longest_s * 1e3:.1f} ms')
     return 0
 
 

@@ -29,7 +29,8 @@ def ring(*args):
 def test_relay_ring_completes_and_prints_a_rate(extra, what):
     run = ring('--ring', '3', '--seconds', '0.2', *extra)
     assert run.returncode == 0, run.stderr
-    assert re.fullmatch(rf'relay ring of {what}: \d+ rounds/s\n', run.stdout)
+    assert re.fullmatch(rf'relay ring of {what}: \d+ rounds/s, longest round [\d.]+ ms\n',
+                        run.stdout)
 
 
 def test_relay_ring_refuses_a_ring_of_one_in_one_line():
