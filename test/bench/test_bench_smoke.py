@@ -1,0 +1,114 @@
+"""The bench code runs end to end with tiny counts, so it cannot rot between bench runs.
+
+Only that it completes and reports is asserted here, never a rate or a timing target
+(those are printed by ``make bench``).
+"""
+import pathlib
+import re
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+BENCH = pathlib.Path(__file__).resolve().parents[2] / 'bench'
+sys.path.insert(0, str(BENCH))
+
+import bench_graph  # noqa: E402  (bench/ is not a package)
+
+
+def ring(*args):
+    return subprocess.run([sys.executable, str(BENCH / 'relay_ring.py'), *args],
+                          capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.parametrize('extra, what', [
+    ([], '3 nodes, 3 processes'),
+    (['--listeners', '1'], '3 nodes \\+ 1 off it, 4 processes'),
+    (['--in-process', '--listeners', '1'], '3 nodes \\+ 1 off it, in one process')])
+def test_relay_ring_completes_and_prints_a_rate(extra, what):
+    run = ring('--ring', '3', '--seconds', '0.2', *extra)
+    assert run.returncode == 0, run.stderr
+    assert re.fullmatch(rf'relay ring of {what}: \d+ rounds/s, longest round [\d.]+ ms\n',
+                        run.stdout)
+
+
+def test_relay_ring_refuses_a_ring_of_one_in_one_line():
+    run = ring('--ring', '1')
+    assert run.returncode == 2
+    assert 'Traceback' not in run.stderr
+    assert run.stderr.strip().splitlines()[-1].endswith('--ring 1: a ring needs at least 2 nodes')
+
+
+def test_params_file_sets_the_rate_of_every_node_and_the_mode(tmp_path):
+    document = yaml.safe_load(open(bench_graph.params_file(750.0, False, tmp_path)))
+    assert {'/**', 'sim_node', 'sensor_acquisition', 'tip_laser', 'ppf_controller',
+            'actuator_driver'} <= set(document)
+    assert all(s['ros__parameters']['sample_rate_hz'] == 750.0 for s in document.values())
+    assert document['sim_node']['ros__parameters']['lockstep'] is False
+    lockstep = yaml.safe_load(open(bench_graph.params_file(750.0, True, tmp_path)))
+    assert lockstep['sim_node']['ros__parameters']['lockstep'] is True
+
+
+@pytest.mark.parametrize('lockstep', [False, True])
+def test_graph_run_reports_the_samples_of_the_rate_asked(lockstep):
+    run = bench_graph.graph_run(250.0, lockstep, True, 0.2)
+    assert run.samples == 50  # 0.2 s at 250 Hz: the rate reached sim_node
+    assert run.wall_s > 0 and 0 <= run.misses <= run.samples
+
+
+def test_fixed_work_runs_its_samples():
+    run, p50_s, p99_s = bench_graph.fixed_work(1000.0, 0.01)
+    assert run.samples == 10 and 0 <= run.misses <= 10
+    assert 0 < p50_s <= p99_s
+
+
+def test_sweep_ends_a_column_at_its_first_rate_behind_the_clock():
+    def behind_from(limit_hz):  # keeps pace below limit_hz, then falls behind
+        return lambda rate_hz: bench_graph.Run(
+            rate_hz, 1000, 0, 1000 / rate_hz * (1 if rate_hz < limit_hz else 2))
+    runs = bench_graph.sweep({'graph': (behind_from(1000), (250.0, 500.0, 1000.0, 2000.0)),
+                              'floor': (behind_from(1e9), (500.0, 2000.0, 4000.0))})
+    assert [r.rate_hz for r in runs['graph']] == [250.0, 500.0, 1000.0]
+    assert [r.rate_hz for r in runs['floor']] == [500.0, 2000.0, 4000.0]
+    assert bench_graph.highest_sustained(runs['graph']) == 500.0
+    assert bench_graph.highest_sustained(runs['floor']) == 4000.0
+
+
+def test_sweep_runs_every_column_at_a_rate_before_the_next_rate():
+    order = []
+
+    def run_at(label):
+        def run(rate_hz):
+            order.append((rate_hz, label))
+            return bench_graph.Run(rate_hz, 1000, 0, 1000 / rate_hz)
+        return run
+    bench_graph.sweep({'a': (run_at('a'), (250.0, 500.0)), 'b': (run_at('b'), (250.0, 500.0))})
+    assert order == [(250.0, 'a'), (250.0, 'b'), (500.0, 'a'), (500.0, 'b')]
+
+
+def test_highest_sustained_is_the_highest_rate_under_the_miss_limit():
+    runs = [bench_graph.Run(250.0, 1000, 5, 4.0), bench_graph.Run(500.0, 1000, 0, 2.0),
+            bench_graph.Run(1000.0, 1000, 1, 1.0)]  # 0.5 %, 0, 0.1 % (not under it)
+    assert bench_graph.highest_sustained(runs) == 500.0
+    assert bench_graph.highest_sustained(runs[:1]) is None
+
+
+def test_sweep_keeps_a_columns_runs_when_a_run_fails(capsys):
+    def run_at(rate_hz):
+        if rate_hz > 500:
+            raise RuntimeError('sim_node exited with 1')
+        return bench_graph.Run(rate_hz, 1000, 0, 1000 / rate_hz)
+    runs = bench_graph.sweep({'graph': (run_at, (250.0, 500.0, 1000.0, 2000.0))})
+    assert [r.rate_hz for r in runs['graph']] == [250.0, 500.0]
+    assert 'graph at 1000 Hz failed, its sweep ends: sim_node exited with 1' in \
+        capsys.readouterr().out
+
+
+def test_mode_flags_follow_what_graph_up_offers(monkeypatch):
+    monkeypatch.setattr(bench_graph, 'graph_up_options', lambda: {'--config', '--realtime'})
+    assert bench_graph.mode_flags(False) == ['--realtime']
+    assert bench_graph.mode_flags(True) == []  # lockstep is then the default
+    monkeypatch.setattr(bench_graph, 'graph_up_options', lambda: {'--config', '--lockstep'})
+    assert bench_graph.mode_flags(True) == ['--lockstep']
+    assert bench_graph.mode_flags(False) == []
