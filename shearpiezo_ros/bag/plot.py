@@ -1,0 +1,41 @@
+"""Chosen stamped-scalar topics of a bag against time, one panel each, as a PNG."""
+import os
+import pathlib
+import tempfile
+
+from shearpiezo_ros.bag import BagError, export
+from shearpiezo_ros.bag.reader import SCALAR_TYPE
+
+
+def plot(bag, names, output, overwrite=False):
+    """Write the PNG ``output``; units from the topic table where the caller gives them."""
+    output = pathlib.Path(output)
+    if output.suffix != '.png':
+        raise BagError(f'{output}: the plot must be a .png file')
+    if output.exists() and not overwrite:
+        raise BagError(f'{output} exists already; not overwriting (--overwrite replaces it)')
+    for name in names:
+        bag.require(name, SCALAR_TYPE)
+    table = export.columns(bag, names)
+    import matplotlib
+    matplotlib.use('Agg')
+    from matplotlib import pyplot as plt
+    figure, axes = plt.subplots(len(names), 1, sharex=True, squeeze=False,
+                                figsize=(8, 1.2 + 1.8 * len(names)))
+    for ax, name in zip(axes[:, 0], names):
+        ax.plot(table[name]['time_s'], table[name]['value'], lw=0.8)
+        ax.set_ylabel(name, fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel('time from the first sample [s]')
+    figure.suptitle(bag.path.name, fontsize=9)
+    figure.tight_layout()
+    handle, tmp = tempfile.mkstemp(suffix='.png', dir=output.parent or '.')
+    os.close(handle)
+    try:
+        figure.savefig(tmp, dpi=110)
+        os.replace(tmp, output)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+    finally:
+        plt.close(figure)

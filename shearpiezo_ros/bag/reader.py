@@ -1,0 +1,188 @@
+"""Opening a bag for reading: a whole bag through rosbags, a damaged MCAP through
+``mcap_scan``, and one clear :class:`BagError` for anything else.
+"""
+import dataclasses
+import pathlib
+import struct
+
+import numpy as np
+import yaml
+from rosbags.rosbag2 import Reader, ReaderError
+
+from shearpiezo_ros.bag import BagError, mcap_scan
+from shearpiezo_ros.bag.store import TYPESTORE
+
+SCALAR_TYPE = 'geometry_msgs/msg/Vector3Stamped'
+CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
+# A Vector3Stamped with an empty frame_id, as the rig's nodes write it (``cdr``): 48 bytes.
+_SCALAR_DTYPE = np.dtype([('cdr', '<u2'), ('options', '<u2'), ('sec', '<i4'),
+                          ('nanosec', '<u4'), ('frame_length', '<u4'), ('frame', 'V4'),
+                          ('x', '<f8'), ('y', '<f8'), ('z', '<f8')])
+_READ_ERRORS = (ReaderError, ValueError, KeyError, IndexError, EOFError, OSError,
+                struct.error, AssertionError)
+
+
+@dataclasses.dataclass(frozen=True)
+class TopicInfo:
+    name: str
+    msgtype: str
+    count: int
+    qos: tuple = ()
+
+
+@dataclasses.dataclass(frozen=True)
+class Scalars:
+    """A stamped scalar topic: ``stamp_ns`` (int64), ``value`` (vector.x), ``flag`` (y)."""
+
+    stamp_ns: np.ndarray
+    value: np.ndarray
+    flag: np.ndarray
+
+
+class Bag:
+    """A bag opened for reading (see :func:`open_bag`).
+
+    Attributes
+    ----------
+    path : pathlib.Path
+    storage : str
+        'mcap' or 'sqlite3'.
+    version : int or None
+        metadata.yaml version (None when there is no metadata.yaml).
+    topics : dict of str to TopicInfo
+    damage : str or None
+        What could not be read, from where; None for a whole bag.
+    """
+
+    def __init__(self, path, storage, version, topics, damage=None, raw=None, reader=None):
+        self.path, self.storage, self.version = path, storage, version
+        self.topics, self.damage = topics, damage
+        self._raw, self._reader = raw, reader
+
+    def require(self, name, msgtype=None):
+        """The TopicInfo of ``name``; BagError if absent or not of ``msgtype``."""
+        if name not in self.topics:
+            raise BagError(f'{self.path}: no topic {name} in the bag '
+                           f'(it has {", ".join(sorted(self.topics)) or "none"})')
+        info = self.topics[name]
+        if msgtype is not None and info.msgtype != msgtype:
+            raise BagError(f'{self.path}: topic {name} is {info.msgtype}, expected {msgtype}')
+        return info
+
+    def raw(self, name):
+        """[(log time ns, serialized bytes), ...] of topic ``name`` in log-time order."""
+        self.require(name)
+        if self._raw is not None:
+            return self._raw[name]
+        try:
+            with Reader(self.path) as reader:
+                wanted = [c for c in reader.connections if c.topic == name]
+                return [(t, data) for _, t, data in reader.messages(connections=wanted)]
+        except _READ_ERRORS as error:
+            raise BagError(f'{self.path}: damaged {self.storage} bag while reading {name}: '
+                           f'{error}') from None
+
+    def messages(self, name):
+        """[(log time ns, decoded message), ...]; types from the bag's own definitions."""
+        msgtype = self.require(name).msgtype
+        return [(t, TYPESTORE.deserialize_cdr(data, msgtype)) for t, data in self.raw(name)]
+
+    def scalars(self, name):
+        """A Vector3Stamped topic as :class:`Scalars`, decoded straight from the bytes."""
+        self.require(name, SCALAR_TYPE)
+        blobs = [data for _, data in self.raw(name)]
+        if all(len(b) == _SCALAR_DTYPE.itemsize for b in blobs):
+            rows = np.frombuffer(b''.join(blobs), dtype=_SCALAR_DTYPE)
+            if np.all(rows['cdr'] == 0x0100) and np.all(rows['frame_length'] == 1):
+                stamps = rows['sec'].astype(np.int64) * 1_000_000_000 + rows['nanosec']
+                return Scalars(stamps, rows['x'].copy(), rows['y'].copy())
+        decoded = [TYPESTORE.deserialize_cdr(b, SCALAR_TYPE) for b in blobs]
+        return Scalars(
+            np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+                      for m in decoded], dtype=np.int64),
+            np.array([m.vector.x for m in decoded]), np.array([m.vector.y for m in decoded]))
+
+    def log_times(self, name):
+        """Log times [ns, int64] of topic ``name``."""
+        return np.array([t for t, _ in self.raw(name)], dtype=np.int64)
+
+
+def open_bag(path):
+    """Open the bag at ``path`` (a bag directory, or an .mcap/.db3 file).
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` does not exist.
+    BagError
+        If it is not a bag or cannot be read at all; a damaged MCAP file opens with
+        what is whole and ``damage`` saying what is not.
+    """
+    path = pathlib.Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f'{path}: no such file or directory')
+    storage_file = _storage_file(path)
+    storage = 'mcap' if storage_file.suffix == '.mcap' else 'sqlite3'
+    version = _metadata_version(path)
+    if version is not None:
+        try:
+            return _open_whole(path, storage, version)
+        except _READ_ERRORS as error:
+            if storage != 'mcap':
+                raise BagError(f'{path}: damaged {storage} bag: {error}') from None
+    return _open_scanned(path, storage_file, version)
+
+
+def _storage_file(path):
+    if path.is_file():
+        if path.suffix not in ('.mcap', '.db3'):
+            raise BagError(f'{path}: not a bag (expected a bag directory, .mcap or .db3)')
+        return path
+    files = sorted([*path.glob('*.mcap'), *path.glob('*.db3')])
+    if not files:
+        raise BagError(f'{path}: not a bag (no metadata.yaml and no .mcap or .db3 file)')
+    if len(files) > 1:
+        raise BagError(f'{path}: {len(files)} storage files; this reader takes one per bag')
+    return files[0]
+
+
+def _metadata_version(path):
+    meta = path / 'metadata.yaml' if path.is_dir() else None
+    if meta is None or not meta.is_file():
+        return None
+    try:
+        info = yaml.safe_load(meta.read_text())['rosbag2_bagfile_information']
+        return int(info['version'])
+    except (yaml.YAMLError, TypeError, KeyError, ValueError) as error:
+        raise BagError(f'{meta}: not a rosbag2 metadata file ({error})') from None
+
+
+def _open_whole(path, storage, version):
+    with Reader(path) as reader:
+        counts = {}
+        for c in reader.connections:
+            counts[c.topic] = counts.get(c.topic, 0) + c.msgcount
+        topics = {c.topic: TopicInfo(c.topic, c.msgtype, counts[c.topic],
+                                     tuple(c.ext.offered_qos_profiles))
+                  for c in reader.connections}
+    return Bag(path, storage, version, topics)
+
+
+def _open_scanned(path, storage_file, version):
+    if storage_file.suffix != '.mcap':
+        raise BagError(f'{path}: no metadata.yaml; a sqlite3 bag cannot be read without it')
+    try:
+        found = mcap_scan.scan(storage_file)
+    except (mcap_scan.Damaged, OSError) as error:
+        raise BagError(str(error)) from None
+    raw, topics = {}, {}
+    for key, (topic, msgtype, _) in found.channels.items():
+        raw.setdefault(topic, []).extend(found.messages[key])
+    for topic, rows in raw.items():
+        rows.sort(key=lambda row: row[0])
+        msgtype = next(m for t, m, _ in found.channels.values() if t == topic)
+        topics[topic] = TopicInfo(topic, msgtype, len(rows))
+    damage = None if found.complete else found.damage
+    if damage is None and version is None:
+        damage = 'no metadata.yaml (the recorder did not close the bag)'
+    return Bag(path, 'mcap', version, topics, damage=damage, raw=raw)

@@ -1,0 +1,105 @@
+"""Offline replay: the recorded sensor voltages through the PPF core, with the parameters
+in force at each sample, against the commands the controller sent.
+
+The controller node is a thin adapter over :class:`shearpiezo_ros.ppf.PPFController`; this
+does what its ``apply`` and ``_on_voltage`` do, change by change and sample by sample, so
+the replayed commands of a faithful recording are bit-identical to the recorded ones.
+"""
+import dataclasses
+
+import numpy as np
+
+from shearpiezo_ros.bag import ACTUATOR_COMMAND, SENSOR_VOLTAGE, BagError, parameters
+from shearpiezo_ros.ppf import PPFController, PPFParameters
+
+CONTROLLER_NODE = '/ppf_controller'
+
+
+@dataclasses.dataclass(frozen=True)
+class Replay:
+    """Per sensor sample: ``stamp_ns``, ``v_s`` [V], ``recorded`` and ``replayed``
+    commands [V] (``recorded`` is NaN where the bag has no command for the sample)."""
+
+    stamp_ns: np.ndarray
+    v_s: np.ndarray
+    recorded: np.ndarray
+    replayed: np.ndarray
+
+    def first_difference(self):
+        """None if every command is bit-identical, else (index, time from the first
+        sample [s], recorded [V], replayed [V]) of the first that is not."""
+        differs = self.recorded.view(np.int64) != self.replayed.view(np.int64)
+        if not differs.any():
+            return None
+        k = int(np.argmax(differs))
+        t_s = (int(self.stamp_ns[k]) - int(self.stamp_ns[0])) * 1e-9
+        return k, t_s, float(self.recorded[k]), float(self.replayed[k])
+
+
+class ControllerModel:
+    """What ppf_controller does with its parameters and samples, without ROS."""
+
+    def __init__(self, values):
+        self.controller = None
+        self.apply(values)
+
+    def apply(self, values):
+        params = PPFParameters(gain=values['gain'], damping=values['damping'],
+                               frequency_hz=values['frequency_hz'], h0=values['h0'])
+        if self.controller is None:
+            self.controller = PPFController(params, values['sample_rate_hz'],
+                                            values['output_limit_v'])
+        else:
+            self.controller.retune(params)
+        if not values['enabled']:
+            self.controller.reset()
+        self.enabled = values['enabled']
+
+    def block(self, v_s):
+        """Commands [V] for consecutive samples ``v_s`` [V] (bit-identical to step)."""
+        if self.enabled:
+            return self.controller.process_block(v_s)
+        return np.zeros(len(v_s))
+
+
+def replay_bag(bag, node=CONTROLLER_NODE):
+    """Replay ``bag`` (an open :class:`~shearpiezo_ros.bag.reader.Bag`); see :class:`Replay`.
+
+    Raises
+    ------
+    BagError
+        If the bag lacks the sensor voltage, the commands or the controller's parameters.
+    """
+    sensor = bag.scalars(SENSOR_VOLTAGE)
+    command = bag.scalars(ACTUATOR_COMMAND)
+    node_changes = [c for c in parameters.changes(bag) if c.node == node]
+    if not node_changes or not node_changes[0].initial:
+        raise BagError(f'{bag.path}: no initial parameter values of {node} in '
+                       f'{parameters.PARAMETER_LOG}')
+    if len(sensor.stamp_ns) == 0:
+        raise BagError(f'{bag.path}: no message on {SENSOR_VOLTAGE}')
+    values = dict(node_changes[0].values)
+    model = ControllerModel(values)
+    replayed = np.empty(len(sensor.value))
+    start = 0
+    for change in [*node_changes[1:], None]:
+        stop = len(sensor.stamp_ns) if change is None else int(
+            np.searchsorted(sensor.stamp_ns, change.stamp_ns, 'left'))
+        if stop > start:
+            replayed[start:stop] = model.block(sensor.value[start:stop])
+            start = stop
+        if change is not None:
+            values = {**values, **change.values}
+            model.apply(values)
+    return Replay(sensor.stamp_ns, sensor.value, _aligned(command, sensor.stamp_ns), replayed)
+
+
+def _aligned(series, stamps_ns):
+    """``series.value`` at each of ``stamps_ns`` (NaN where it has no sample)."""
+    out = np.full(len(stamps_ns), np.nan)
+    if len(series.stamp_ns):
+        order = np.argsort(series.stamp_ns, kind='stable')
+        at = np.clip(np.searchsorted(series.stamp_ns[order], stamps_ns), 0, len(order) - 1)
+        hit = series.stamp_ns[order][at] == stamps_ns
+        out[hit] = series.value[order][at[hit]]
+    return out

@@ -1,0 +1,95 @@
+"""Writing rosbag2 bags with rosbags, and the message types every bag describes in full.
+
+The writer takes messages as serialized CDR bytes (what a raw subscription delivers), so a
+recorder copies bytes and never builds a Python message.
+"""
+import pathlib
+import shutil
+
+from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+from rosbags.typesys import Stores, get_typestore
+
+from shearpiezo_ros.bag import BagError
+
+# Jazzy's definitions; Kilted's are the same for every type the rig publishes.
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+STORAGE_SUFFIX = {'mcap': '.mcap', 'sqlite3': '.db3'}
+VERSIONS = (8, 9)
+
+
+def is_bag(path):
+    """True if ``path`` is a directory holding a bag's metadata or storage file."""
+    path = pathlib.Path(path)
+    return path.is_dir() and (
+        (path / 'metadata.yaml').is_file()
+        or any(path.glob('*.mcap')) or any(path.glob('*.db3')))
+
+
+class BagWriter:
+    """A new bag at ``path``.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Bag directory; it must not exist, unless ``overwrite`` and it is a bag.
+    storage : {'mcap', 'sqlite3'}
+    version : {8, 9}
+        metadata.yaml version: 9 for Jazzy and Kilted, 8 for Humble.
+    overwrite : bool
+        Replace an existing bag at ``path`` (never a directory that is not a bag).
+
+    Raises
+    ------
+    BagError
+        If an argument is invalid or ``path`` exists (and may not be replaced).
+    """
+
+    def __init__(self, path, storage='mcap', version=9, overwrite=False):
+        if storage not in STORAGES:
+            raise BagError(f'storage {storage!r}: expected one of {", ".join(STORAGES)}')
+        if version not in VERSIONS:
+            raise BagError(f'metadata version {version!r}: expected 8 or 9')
+        self.path = pathlib.Path(path)
+        if self.path.exists():
+            if not overwrite:
+                raise BagError(f'{self.path} exists already; not overwriting (--overwrite '
+                               'replaces a bag)')
+            if not is_bag(self.path):
+                raise BagError(f'{self.path} exists and is not a bag; not overwriting')
+            shutil.rmtree(self.path)
+        self._writer = Writer(self.path, version=version, storage_plugin=STORAGES[storage])
+        try:
+            self._writer.open()
+        except (WriterError, OSError) as error:
+            raise BagError(f'{self.path}: cannot create the bag: {error}') from None
+        self.counts = {}
+
+    def add_topic(self, name, msgtype, qos=()):
+        """Register topic ``name`` of ``msgtype`` ('pkg/msg/Type'); returns its handle.
+
+        ``qos``: the offered profiles (rosbags ``Qos``), stored for players to offer again.
+        The full message definition and its type hash go into the bag.
+        """
+        if msgtype not in TYPESTORE.fielddefs:
+            raise BagError(f'topic {name}: unknown message type {msgtype}')
+        connection = self._writer.add_connection(name, msgtype, typestore=TYPESTORE,
+                                                 offered_qos_profiles=list(qos))
+        self.counts[name] = 0
+        return connection
+
+    def write(self, connection, time_ns, data):
+        """Append serialized message ``data`` at log time ``time_ns`` [ns]."""
+        self._writer.write(connection, time_ns, data)
+        self.counts[connection.topic] += 1
+
+    def close(self):
+        """Write the index, the summary and metadata.yaml: the bag is complete."""
+        self._writer.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False

@@ -1,0 +1,83 @@
+"""Bags written by the core writer from a controller run simulated without ROS."""
+import numpy as np
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, \
+    QosReliability, QosTime
+
+from shearpiezo_ros import cdr
+from shearpiezo_ros.bag import ACTUATOR_COMMAND, PARAMETER_LOG, SAMPLE_CLOCK, SENSOR_VOLTAGE
+from shearpiezo_ros.bag.store import TYPESTORE, BagWriter
+from shearpiezo_ros.ppf import PPFController, PPFParameters
+
+PERIOD_NS = 500_000
+INITIAL = {'enabled': True, 'gain': 0.3, 'damping': 0.3, 'frequency_hz': 29.5, 'h0': -3.6e-5,
+           'sample_rate_hz': 2000.0, 'output_limit_v': 200.0, 'model_file': 'beam_model.npz'}
+NEVER = QosTime(0x7FFFFFFF, 0xFFFFFFFF)
+CONTROL_QOS = Qos(QosHistory.KEEP_LAST, 100, QosReliability.RELIABLE, QosDurability.VOLATILE,
+                  NEVER, NEVER, QosLiveliness.AUTOMATIC, NEVER, False)
+
+
+def parameter_event(stamp_ns, values, initial):
+    """A serialized rcl_interfaces/msg/ParameterEvent of /ppf_controller."""
+    t = TYPESTORE.types
+    kinds = {bool: (1, 'bool_value'), int: (2, 'integer_value'), float: (3, 'double_value'),
+             str: (4, 'string_value')}
+    params = []
+    for name, value in values.items():
+        kind, field = kinds[type(value)]
+        fields = dict(type=kind, bool_value=False, integer_value=0, double_value=0.0,
+                      string_value='', byte_array_value=np.array([], np.uint8),
+                      bool_array_value=np.array([], bool), integer_array_value=np.array([], np.int64),
+                      double_array_value=np.array([], np.float64), string_array_value=[])
+        fields[field] = value
+        params.append(t['rcl_interfaces/msg/Parameter'](
+            name=name, value=t['rcl_interfaces/msg/ParameterValue'](**fields)))
+    sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+    event = t['rcl_interfaces/msg/ParameterEvent'](
+        stamp=t['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec), node='/ppf_controller',
+        new_parameters=params if initial else [], changed_parameters=[] if initial else params,
+        deleted_parameters=[])
+    return TYPESTORE.serialize_cdr(event, 'rcl_interfaces/msg/ParameterEvent')
+
+
+def simulate(n, changes, seed=0):
+    """V_s noise and the commands a controller following ``changes`` ({sample: values})
+    sends, sample by sample with ``step`` (the node's own path)."""
+    v_s = np.random.default_rng(seed).normal(0.0, 2.0, n)
+    values = dict(INITIAL)
+    ctl = PPFController(PPFParameters(values['gain'], values['damping'],
+                                      values['frequency_hz'], values['h0']), 2000.0, 200.0)
+    commands = []
+    for k in range(n):
+        if k in changes:
+            values.update(changes[k])
+            ctl.retune(PPFParameters(values['gain'], values['damping'],
+                                     values['frequency_hz'], values['h0']))
+            if not values['enabled']:
+                ctl.reset()
+        commands.append(ctl.step(v_s[k]) if values['enabled'] else 0.0)
+    return v_s, np.array(commands)
+
+
+def write_bag(path, v_s, commands, changes, storage='mcap', version=9):
+    with BagWriter(path, storage, version) as writer:
+        clock = writer.add_topic(SAMPLE_CLOCK, 'rosgraph_msgs/msg/Clock', [CONTROL_QOS])
+        sensor = writer.add_topic(SENSOR_VOLTAGE, 'geometry_msgs/msg/Vector3Stamped',
+                                  [CONTROL_QOS])
+        command = writer.add_topic(ACTUATOR_COMMAND, 'geometry_msgs/msg/Vector3Stamped',
+                                   [CONTROL_QOS])
+        log = writer.add_topic(PARAMETER_LOG, 'rcl_interfaces/msg/ParameterEvent')
+        writer.write(log, 0, parameter_event(0, INITIAL, True))
+        for k, (v, c) in enumerate(zip(v_s, commands)):
+            stamp = k * PERIOD_NS
+            if k in changes:
+                writer.write(log, stamp, parameter_event(stamp, changes[k], False))
+            writer.write(clock, stamp, cdr.pack_clock(stamp))
+            writer.write(sensor, stamp, cdr.pack_scalar(stamp, float(v)))
+            writer.write(command, stamp, cdr.pack_scalar(stamp, float(c)))
+    return path
+
+
+CHANGES = {300: {'gain': 0.6}, 700: {'enabled': False}, 900: {'enabled': True},
+           1200: {'damping': 0.1, 'frequency_hz': 40.0}}
+
+

@@ -1,0 +1,108 @@
+import os
+
+import numpy as np
+import pytest
+from synthetic_bags import simulate, write_bag
+
+from shearpiezo_ros.bag import ACTUATOR_COMMAND, SENSOR_VOLTAGE, BagError
+from shearpiezo_ros.bag.reader import open_bag
+from shearpiezo_ros.bag.store import BagWriter
+
+
+def long_bag(tmp_path, n=40000):
+    """About 6 MB: several 1 MB chunks."""
+    v_s, commands = simulate(n, {})
+    return write_bag(tmp_path / 'run', v_s, commands, {})
+
+
+def test_scalars_decode_stamps_and_values(recorded_bag):
+    s = open_bag(recorded_bag).scalars(SENSOR_VOLTAGE)
+    assert s.stamp_ns[:3].tolist() == [0, 500_000, 1_000_000] and s.stamp_ns.dtype == np.int64
+    assert np.array_equal(s.value, simulate(2000, {})[0])
+
+
+def test_a_missing_path_is_named(tmp_path):
+    with pytest.raises(FileNotFoundError, match='nothere'):
+        open_bag(tmp_path / 'nothere')
+
+
+@pytest.mark.parametrize('make', [
+    lambda p: p.mkdir(),
+    lambda p: p.write_text('hello'),
+    lambda p: (p.mkdir(), (p / 'metadata.yaml').write_text(': : not yaml [')),
+    lambda p: (p.mkdir(), (p / 'p.mcap').write_bytes(b'not an mcap file at all')),
+])
+def test_what_is_not_a_bag_gives_one_error_naming_the_path(tmp_path, make):
+    path = tmp_path / 'thing'
+    make(path)
+    with pytest.raises(BagError, match=str(path)):
+        open_bag(path)
+
+
+def test_a_missing_topic_and_a_type_mismatch_are_named(recorded_bag):
+    bag = open_bag(recorded_bag)
+    with pytest.raises(BagError, match='no topic /laser/tip_displacement'):
+        bag.scalars('/laser/tip_displacement')
+    with pytest.raises(BagError, match='/rig/parameter_log is rcl_interfaces/msg/Parameter'):
+        bag.scalars('/rig/parameter_log')
+
+
+def test_an_existing_bag_is_not_overwritten_unless_asked(recorded_bag):
+    before = sorted(os.listdir(recorded_bag))
+    with pytest.raises(BagError, match='exists already'):
+        BagWriter(recorded_bag)
+    assert sorted(os.listdir(recorded_bag)) == before
+    BagWriter(recorded_bag, overwrite=True).close()
+    assert open_bag(recorded_bag).topics == {}
+
+
+def test_overwrite_never_removes_a_directory_that_is_not_a_bag(tmp_path):
+    (tmp_path / 'mine').mkdir()
+    (tmp_path / 'mine' / 'notes.txt').write_text('keep')
+    with pytest.raises(BagError, match='not a bag'):
+        BagWriter(tmp_path / 'mine', overwrite=True)
+    assert (tmp_path / 'mine' / 'notes.txt').read_text() == 'keep'
+
+
+def test_a_killed_recorder_bag_reads_its_whole_chunks_and_says_where_it_stops(tmp_path):
+    """What SIGKILL leaves: no metadata.yaml, the MCAP cut in the middle of a chunk."""
+    path = long_bag(tmp_path)
+    mcap = path / 'run.mcap'
+    (path / 'metadata.yaml').unlink()
+    whole = open_bag(path).scalars(SENSOR_VOLTAGE)  # not cut yet: only the summary is ignored
+    size = mcap.stat().st_size
+    os.truncate(mcap, size // 2)
+    bag = open_bag(path)
+    assert bag.damage.startswith('damaged from byte ') and 'after log time' in bag.damage
+    part = bag.scalars(SENSOR_VOLTAGE)
+    assert 0 < len(part.stamp_ns) < len(whole.stamp_ns)
+    assert np.array_equal(part.value, whole.value[:len(part.value)])  # a prefix, in order
+    # the cut may fall between a sample's voltage and its command
+    assert len(part.stamp_ns) - len(bag.scalars(ACTUATOR_COMMAND).stamp_ns) in (0, 1)
+
+
+def test_a_truncated_bag_with_its_metadata_falls_back_to_the_whole_chunks(tmp_path):
+    path = long_bag(tmp_path)
+    os.truncate(path / 'run.mcap', (path / 'run.mcap').stat().st_size * 2 // 3)
+    bag = open_bag(path)
+    assert bag.damage and 0 < len(bag.scalars(SENSOR_VOLTAGE).stamp_ns) < 40000
+
+
+def test_corrupted_bytes_inside_a_chunk_are_reported(tmp_path):
+    path = long_bag(tmp_path)
+    mcap = path / 'run.mcap'
+    data = bytearray(mcap.read_bytes())
+    at = len(data) // 3
+    data[at:at + 64] = b'\xff' * 64
+    mcap.write_bytes(bytes(data))
+    (path / 'metadata.yaml').unlink()
+    bag = open_bag(path)
+    assert bag.damage and 'damaged from byte' in bag.damage
+
+
+def test_a_damaged_sqlite3_bag_is_one_error(tmp_path):
+    v_s, commands = simulate(200, {})
+    path = write_bag(tmp_path / 'run', v_s, commands, {}, storage='sqlite3')
+    (path / 'run.db3').write_bytes(b'garbage' * 100)
+    with pytest.raises(BagError, match='run'):
+        open_bag(path).scalars(SENSOR_VOLTAGE)
