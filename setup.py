@@ -10,12 +10,14 @@ NODES = {
     'sensor_acquisition': f'{PACKAGE}.nodes.sensor_acquisition',
     'tip_laser': f'{PACKAGE}.nodes.tip_laser',
     'ppf_controller': f'{PACKAGE}.nodes.ppf_controller',
+    'bag_recorder': f'{PACKAGE}.nodes.bag_recorder',
+    'bag_player': f'{PACKAGE}.nodes.bag_player',
 }
 
 setup(
     name=PACKAGE,
     version='0.1.0',
-    packages=[PACKAGE, f'{PACKAGE}.nodes', f'{PACKAGE}.cli', 'sim_node', 'sim_node.model'],
+    packages=[PACKAGE, f'{PACKAGE}.nodes', f'{PACKAGE}.cli', f'{PACKAGE}.bag', 'sim_node', 'sim_node.model'],
     data_files=[
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml']),

@@ -9,7 +9,9 @@ from dataclasses import dataclass
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rcl_interfaces.msg import Log, ParameterEvent
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
+                       qos_profile_parameter_events)
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
@@ -25,6 +27,10 @@ CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
 # rclpy's time sources subscribe /clock BEST_EFFORT depth 1; a RELIABLE publisher serves them.
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 STATUS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+# Kept for late joiners (a recorder gets every node's start values and every change).
+PARAMETER_LOG_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                               reliability=ReliabilityPolicy.RELIABLE,
+                               durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 @dataclass(frozen=True, eq=False)
@@ -62,10 +68,18 @@ ACTUATOR_APPLIED = Topic('/actuator/applied_voltage', Vector3Stamped, CONTROL_QO
                          'voltage on the piezo after limits, slew and DAC quantisation')
 DIAGNOSTICS = Topic('/diagnostics', DiagnosticArray, STATUS_QOS, '-',
                     'rate, deadline misses, saturation, clipping, watchdog, per node')
+PARAMETER_LOG = Topic('/rig/parameter_log', ParameterEvent, PARAMETER_LOG_QOS, '-',
+                      'each node\'s parameters: all at start (new_parameters, stamp 0), '
+                      'then each accepted change stamped with the sample it acts from')
+# ROS's own topics that a bag of a run holds too (every node publishes them).
+PARAMETER_EVENTS = Topic('/parameter_events', ParameterEvent, qos_profile_parameter_events, '-',
+                         'rclpy parameter changes, stamped with the node clock')
+ROSOUT = Topic('/rosout', Log, QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE),
+               '-', 'every node\'s log lines')
 
 ALL_TOPICS = (CLOCK, SAMPLE_CLOCK, BASE_ACCELERATION, SENSOR_CHARGE, TIP_DISPLACEMENT_TRUE,
               SENSOR_VOLTAGE, TIP_LASER, ACTUATOR_COMMAND, CONTROLLER_STATE, ACTUATOR_APPLIED,
-              DIAGNOSTICS)
+              DIAGNOSTICS, PARAMETER_LOG)
 
 
 @dataclass(frozen=True)

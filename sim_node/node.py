@@ -54,6 +54,9 @@ class SimNode(RigNode):
                      'then advance in steps of N periods)', read_only=True, bounds=(1, 100000))
         self.declare('duration_s', 0.0, 'simulated seconds to run, then exit (0: forever)',
                      bounds=(0.0, 1e9))
+        self.declare('wait_for_subscribers', '', 'comma-separated node names (a bag recorder) '
+                     'that must subscribe to every loop topic before the first sample',
+                     read_only=True)
         for field, default in DISTURBANCE_DEFAULTS.items():
             self.declare(f'disturbance.{field}', default, DISTURBANCE_HELP[field])
         v = self.values()
@@ -62,6 +65,8 @@ class SimNode(RigNode):
         self.period_ns = round(1e9 / v['sample_rate_hz'])
         self.lockstep = v['lockstep']
         self.clock_decimation = v['clock_decimation']
+        self.wait_for = [n.strip().lstrip('/') for n in v['wait_for_subscribers'].split(',')
+                         if n.strip()]
         self.apply(v)
         self.latest_answer_v = 0.0
         self.answered = False
@@ -98,13 +103,16 @@ class SimNode(RigNode):
 
     # -- stepping --------------------------------------------------------------------
     def _graph_ready(self):
-        """Every link of the loop discovered, then ``start_delay_s`` for the matching.
+        """Every link of the loop discovered (and the ``wait_for_subscribers`` nodes on
+        each), then ``start_delay_s`` for the matching.
 
         A sample lost to a late match would be a deadline miss, so lockstep runs start
         only once the whole chain is there.
         """
         complete = all(self.count_publishers(t.name) and self.count_subscribers(t.name)
-                       for t in LOOP_TOPICS)
+                       for t in LOOP_TOPICS) and all(
+            any(info.node_name == name for info in self.get_subscriptions_info_by_topic(t.name))
+            for name in self.wait_for for t in LOOP_TOPICS)
         if not complete:
             self._ready_since = None
         elif self._ready_since is None:

@@ -102,9 +102,19 @@ class Bag:
                       for m in decoded], dtype=np.int64),
             np.array([m.vector.x for m in decoded]), np.array([m.vector.y for m in decoded]))
 
-    def log_times(self, name):
-        """Log times [ns, int64] of topic ``name``."""
-        return np.array([t for t, _ in self.raw(name)], dtype=np.int64)
+    def log_times(self):
+        """{topic: log times [ns, int64]} of every topic, in one pass over the bag."""
+        if self._raw is not None:
+            rows = {name: [t for t, _ in self._raw[name]] for name in self.topics}
+        else:
+            rows = {name: [] for name in self.topics}
+            try:
+                with Reader(self.path) as reader:
+                    for connection, t, _ in reader.messages():
+                        rows[connection.topic].append(t)
+            except _READ_ERRORS as error:
+                raise BagError(f'{self.path}: damaged {self.storage} bag: {error}') from None
+        return {name: np.array(times, dtype=np.int64) for name, times in rows.items()}
 
 
 def open_bag(path):

@@ -7,8 +7,9 @@ def summarise(bag):
     """A JSON-able dict describing ``bag`` (times in s, rates in messages/s)."""
     first, last = None, None
     topics = []
+    all_times = bag.log_times()
     for name, info in sorted(bag.topics.items()):
-        times = bag.log_times(name)
+        times = all_times[name]
         if len(times):
             first = times[0] if first is None else min(first, times[0])
             last = times[-1] if last is None else max(last, times[-1])

@@ -10,6 +10,7 @@ SUBCOMMANDS = {
     'graph': 'shearpiezo_ros.cli.graph',
     'param': 'shearpiezo_ros.cli.param',
     'demo': 'shearpiezo_ros.cli.demo',
+    'bag': 'shearpiezo_ros.cli.bag',
 }
 
 

@@ -19,6 +19,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from shearpiezo_ros import topics
+from shearpiezo_ros.nodes.parameter_log import ParameterLog
 
 STEADY = ClockType.STEADY_TIME
 SWITCH_INTERVAL_S = 2e-4  # GIL hand-over request interval while the graph spins
@@ -32,6 +33,8 @@ class RigNode(Node):
     which builds the core objects from a full ``{name: value}`` dict and raises ValueError
     (naming the field) when the combination is invalid; then nothing changes.
     """
+
+    SAMPLE_STAMPED_PARAMETERS = False  # True: the node calls parameter_log.at_sample
 
     def __init__(self, name, **kwargs):
         super().__init__(name, **kwargs)
@@ -65,6 +68,7 @@ class RigNode(Node):
 
     def accept_runtime_changes(self):
         """From now on, parameter changes go through ``apply``; call at the end of __init__."""
+        self.parameter_log = ParameterLog(self)  # the values now, then every change
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
     def values(self):
@@ -76,6 +80,7 @@ class RigNode(Node):
             self.apply(candidate)
         except (ValueError, TypeError) as error:
             return SetParametersResult(successful=False, reason=str(error))
+        self.parameter_log.accepted(changes)
         return SetParametersResult(successful=True)
 
     def apply(self, values):

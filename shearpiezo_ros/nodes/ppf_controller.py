@@ -15,6 +15,8 @@ from shearpiezo_ros.ppf import PPFController, PPFParameters
 
 
 class PpfControllerNode(RigNode):
+    SAMPLE_STAMPED_PARAMETERS = True  # see _on_voltage
+
     def __init__(self, **kwargs):
         super().__init__('ppf_controller', **kwargs)
         self.declare_sample_rate()
@@ -64,6 +66,7 @@ class PpfControllerNode(RigNode):
         self._state_decimation = values['state_decimation']
 
     def _on_voltage(self, stamp_ns, sensor_v, _):
+        self.parameter_log.at_sample(stamp_ns)  # accepted changes act from this sample
         command = self.controller.step(sensor_v) if self._enabled else 0.0
         self.rate.tick()
         self.command_pub.publish(command, stamp_ns)

@@ -1,0 +1,130 @@
+"""``shearpiezo bag``: record, inspect, export, plot, replay and play rosbag2 bags.
+
+``record`` and ``play`` run the ``bag_recorder`` / ``bag_player`` nodes in this process
+(exactly what ``ros2 run shearpiezo_ros bag_recorder`` runs); the others read the bag with
+the ROS-free core (``shearpiezo_ros.bag``) and need no ROS at all.
+"""
+import json
+import os
+
+from shearpiezo_ros import params_files
+
+SCALARS_TO_PLOT = ('/sensor/voltage', '/controller/actuator_command', '/laser/tip_displacement')
+
+
+def register(subparsers):
+    parser = subparsers.add_parser('bag', help='record, inspect, export, plot and replay bags')
+    verbs = parser.add_subparsers(dest='verb', required=True)
+
+    record = verbs.add_parser('record', help='record the graph\'s topics into a bag')
+    record.add_argument('-o', '--output', default='', help='bag directory '
+                        '(default: rosbag2_<date>-<time>)')
+    record.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
+    record.add_argument('--metadata-version', type=int, choices=(8, 9), default=9,
+                        help='9 for Jazzy and Kilted (default), 8 for Humble')
+    record.add_argument('--duration', type=float, default=0.0,
+                        help='seconds of bag (sample) time, then close; 0 = until Ctrl-C')
+    record.add_argument('--overwrite', action='store_true', help='replace an existing bag')
+    record.add_argument('topics', nargs='*', help='topics (default: every topic of the '
+                        'graph, /parameter_events and /rosout)')
+    record.set_defaults(func=run_record)
+
+    info = verbs.add_parser('info', help='topics, counts, rates, duration, parameter changes')
+    info.add_argument('bag')
+    info.add_argument('--json', action='store_true', help='the summary as JSON')
+    info.set_defaults(func=run_info)
+
+    export = verbs.add_parser('export', help='chosen topics to CSV or .npz')
+    export.add_argument('bag')
+    export.add_argument('-o', '--output', required=True, help='a .csv or .npz file')
+    export.add_argument('--topics', nargs='+', help='default: every Vector3Stamped topic')
+    export.add_argument('--overwrite', action='store_true')
+    export.set_defaults(func=run_export)
+
+    plot = verbs.add_parser('plot', help='chosen topics against time as a PNG')
+    plot.add_argument('bag')
+    plot.add_argument('-o', '--output', required=True, help='a .png file')
+    plot.add_argument('--topics', nargs='+', help=f'default: {", ".join(SCALARS_TO_PLOT)}')
+    plot.add_argument('--overwrite', action='store_true')
+    plot.set_defaults(func=run_plot)
+
+    replay = verbs.add_parser('replay', help='the recorded V_s through the PPF core: are the '
+                              'commands bit-identical?')
+    replay.add_argument('bag')
+    replay.set_defaults(func=run_replay)
+
+    play = verbs.add_parser('play', help='republish a bag (original timing, or lockstep)')
+    play.add_argument('bag')
+    play.add_argument('--rate', type=float, default=1.0, help='speed factor (original timing)')
+    play.add_argument('--loop', action='store_true', help='start again at the end')
+    play.add_argument('--topics', nargs='+', help='default: every topic of the bag')
+    play.add_argument('--lockstep', action='store_true', help='send each /sensor/voltage '
+                      'sample when the live controller has answered the previous one')
+    play.set_defaults(func=run_play)
+
+
+def run_record(args):
+    from shearpiezo_ros.nodes import bag_recorder
+    overrides = {'output': args.output, 'storage': args.storage,
+                 'metadata_version': args.metadata_version, 'duration_s': args.duration,
+                 'topics': ','.join(args.topics), 'overwrite': args.overwrite}
+    return _run_node(bag_recorder, 'bag_recorder', overrides)
+
+
+def run_play(args):
+    from shearpiezo_ros.nodes import bag_player
+    overrides = {'bag': args.bag, 'rate': args.rate, 'loop': args.loop,
+                 'topics': ','.join(args.topics or ()), 'lockstep': args.lockstep}
+    return _run_node(bag_player, 'bag_player', overrides)
+
+
+def _run_node(module, name, overrides):
+    path = params_files.write_overrides({name: overrides})
+    try:
+        module.main(['--ros-args', '--params-file', path])
+    finally:
+        os.unlink(path)
+    return 0
+
+
+def run_info(args):
+    from shearpiezo_ros.bag import reader, summary
+    s = summary.summarise(reader.open_bag(args.bag))
+    print(json.dumps(s, indent=1) if args.json else summary.format_summary(s))
+    return 0
+
+
+def run_export(args):
+    from shearpiezo_ros.bag import export, reader
+    bag = reader.open_bag(args.bag)
+    names = args.topics or [n for n, t in sorted(bag.topics.items())
+                            if t.msgtype == reader.SCALAR_TYPE]
+    table = export.columns(bag, names)
+    export.write(table, args.output, args.overwrite)
+    counts = ', '.join(f'{name} ({len(cols["time_s"])})' for name, cols in table.items())
+    print(f'wrote {args.output}: {counts}')
+    return 0
+
+
+def run_plot(args):
+    from shearpiezo_ros.bag import plot, reader
+    bag = reader.open_bag(args.bag)
+    names = args.topics or [n for n in SCALARS_TO_PLOT if n in bag.topics]
+    plot.plot(bag, names, args.output, args.overwrite)
+    print(f'wrote {args.output}')
+    return 0
+
+
+def run_replay(args):
+    from shearpiezo_ros.bag import reader, replay
+    bag = reader.open_bag(args.bag)
+    result = replay.replay_bag(bag)
+    difference = result.first_difference()
+    if bag.damage:
+        print(f'note: {bag.damage}')
+    if difference is None:
+        print(f'{len(result.v_s)} samples: every replayed command is bit-identical')
+        return 0
+    k, t_s, recorded, replayed = difference
+    print(f'sample {k} (t = {t_s:.6f} s): recorded {recorded!r} V, replayed {replayed!r} V')
+    return 1

@@ -1,0 +1,70 @@
+"""Recording the five-process graph into a bag: every sample, the parameters, and a
+bag-exact offline replay of the controller."""
+import signal
+import time
+
+from harness.graph import start_graph
+from harness.processes import wait_until
+from shearpiezo_ros import topics
+from shearpiezo_ros.bag import parameters
+from shearpiezo_ros.bag.reader import open_bag
+from shearpiezo_ros.bag.testing import assert_replay_matches
+from shearpiezo_ros.param_client import ParameterClient
+
+PER_SAMPLE = (topics.SAMPLE_CLOCK, topics.SENSOR_CHARGE, topics.BASE_ACCELERATION,
+              topics.TIP_DISPLACEMENT_TRUE, topics.SENSOR_VOLTAGE, topics.TIP_LASER,
+              topics.ACTUATOR_COMMAND, topics.ACTUATOR_APPLIED)
+SINE = {'lockstep': True, 'disturbance.mode': 'sine', 'wait_for_subscribers': 'bag_recorder'}
+
+def start_recorder(processes, probe, output, *extra):
+    recorder = processes.start('bag_recorder', '--ros-args', '-p', f'output:={output}', *extra)
+    wait_until(lambda: any(i.node_name == 'bag_recorder' for i in
+                           probe.get_subscriptions_info_by_topic(topics.ACTUATOR_APPLIED.name)),
+               20.0, what='the recorder subscribed')
+    return recorder
+
+def record_run(processes, probe, output, duration_s, during=None, recorder_args=()):
+    """Recorder first, then the graph with sim_node waiting for it; ``during(procs)`` runs
+    while the graph does. Returns the recorder's exit code."""
+    recorder = start_recorder(processes, probe, output, *recorder_args)
+    procs = start_graph(processes, probe, sim={**SINE, 'duration_s': duration_s},
+                        rig={'ppf_controller': {'enabled': True, 'gain': 0.3}})
+    if during:
+        during(procs)
+    procs['sim_node'].wait(timeout=180)
+    assert procs['sim_node'].returncode == 0, processes.log(procs['sim_node'])
+    code = processes.stop(recorder)
+    for proc in procs.values():
+        processes.stop(proc)
+    return code, processes.log(recorder)
+
+def change_gain_mid_run(probe):
+    def during(procs):
+        wait_until(lambda: probe.count_publishers(topics.CLOCK.name) > 0, 30)
+        time.sleep(1.0)  # well into the run
+        with ParameterClient('ppf_controller', node=probe, timeout_s=30.0) as client:
+            assert client.set('gain', '0.5') == (True, '')
+    return during
+
+def test_bag_of_a_five_process_run_holds_every_sample_and_replays_bit_identical(
+        processes, probe_node, tmp_path):
+    bag_path = tmp_path / 'run'
+    code, log = record_run(processes, probe_node, bag_path, 3.0,
+                           during=change_gain_mid_run(probe_node))
+    assert code in (0, -signal.SIGINT), log
+    bag = open_bag(bag_path)
+    assert bag.damage is None and bag.storage == 'mcap' and bag.version == 9
+    counts = {name: info.count for name, info in bag.topics.items()}
+    for topic in PER_SAMPLE:
+        assert counts[topic.name] == 6000, (topic.name, counts)
+        stamps = bag.log_times()[topic.name]
+        assert stamps[0] == 0 and stamps[-1] == 5999 * 500_000, topic.name  # from the first
+    assert counts[topics.CLOCK.name] == 600
+    gains = [c for c in parameters.changes(bag) if c.node == '/ppf_controller'
+             and not c.initial]
+    assert [c.values for c in gains] == [{'gain': 0.5}]
+    assert 0 < gains[0].stamp_ns < 5999 * 500_000
+    initial = parameters.timeline(bag, '/sim_node').at(0)
+    assert initial['lockstep'] is True and initial['wait_for_subscribers'] == 'bag_recorder'
+    replay = assert_replay_matches(bag_path)
+    assert len(replay.v_s) == 6000
