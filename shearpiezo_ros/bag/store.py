@@ -64,6 +64,7 @@ class BagWriter:
         except (WriterError, OSError) as error:
             raise BagError(f'{self.path}: cannot create the bag: {error}') from None
         self.counts = {}
+        self.closed = False
 
     def add_topic(self, name, msgtype, qos=()):
         """Register topic ``name`` of ``msgtype`` ('pkg/msg/Type'); returns its handle.
@@ -79,13 +80,18 @@ class BagWriter:
         return connection
 
     def write(self, connection, time_ns, data):
-        """Append serialized message ``data`` at log time ``time_ns`` [ns]."""
+        """Append serialized message ``data`` at log time ``time_ns`` [ns]; after
+        :meth:`close` (messages still queued when a recorder stops) it is dropped."""
+        if self.closed:
+            return
         self._writer.write(connection, time_ns, data)
         self.counts[connection.topic] += 1
 
     def close(self):
         """Write the index, the summary and metadata.yaml: the bag is complete."""
-        self._writer.close()
+        if not self.closed:
+            self.closed = True
+            self._writer.close()
 
     def __enter__(self):
         return self

@@ -13,6 +13,8 @@ import time
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, \
     QosReliability, QosTime
 
+from rclpy.qos import HistoryPolicy, QoSProfile
+
 from shearpiezo_ros import topics
 from shearpiezo_ros.bag import BagError
 from shearpiezo_ros.bag.store import BagWriter
@@ -23,6 +25,7 @@ DEFAULT_TOPICS = (*topics.ALL_TOPICS, topics.PARAMETER_EVENTS, topics.ROSOUT)
 SAMPLE_STAMPED = {topics.CLOCK.name, topics.SAMPLE_CLOCK.name, topics.PARAMETER_LOG.name,
                   *(t.name for t in topics.ALL_TOPICS if t.type.__name__ == 'Vector3Stamped')}
 _STAMP = struct.Struct('<iI')
+HISTORY_DEPTH = 20000  # samples per topic: 10 s at 2 kHz
 
 
 class BagRecorder(RigNode):
@@ -61,7 +64,8 @@ class BagRecorder(RigNode):
         else:
             def receive(data):
                 write(connection, self.latest_ns, data)
-        return self.create_subscription(topic.type, topic.name, receive, topic.qos, raw=True)
+        return self.create_subscription(topic.type, topic.name, receive, _deep(topic.qos),
+                                        raw=True)
 
     def _advance(self, t_ns):
         self.latest_ns = t_ns
@@ -88,6 +92,17 @@ def _chosen_topics(text):
             raise BagError(f'topic {name}: not a topic of the rig graph (known: '
                            f'{", ".join(sorted(known))})')
     return [known[n] for n in names] if names else list(DEFAULT_TOPICS)
+
+
+def _deep(profile):
+    """``profile`` with a history deep enough to ride out a stall of the recorder.
+
+    A reliable sample counts as delivered once it is in the subscription's history, which
+    Fast DDS fills from its own threads; only the history's depth bounds how long this
+    process's Python may be busy (closing a chunk, a slow machine) before samples are lost.
+    """
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(profile.depth, HISTORY_DEPTH),
+                      reliability=profile.reliability, durability=profile.durability)
 
 
 def _msgtype(cls):

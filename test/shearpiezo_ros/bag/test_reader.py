@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from synthetic_bags import simulate, write_bag
 
+from shearpiezo_ros import cdr
 from shearpiezo_ros.bag import ACTUATOR_COMMAND, SENSOR_VOLTAGE, BagError
 from shearpiezo_ros.bag.reader import open_bag
 from shearpiezo_ros.bag.store import BagWriter
@@ -106,3 +107,13 @@ def test_a_damaged_sqlite3_bag_is_one_error(tmp_path):
     (path / 'run.db3').write_bytes(b'garbage' * 100)
     with pytest.raises(BagError, match='run'):
         open_bag(path).scalars(SENSOR_VOLTAGE)
+
+
+def test_messages_after_close_are_dropped_and_the_bag_stays_whole(tmp_path):
+    writer = BagWriter(tmp_path / 'b')
+    topic = writer.add_topic('/daq/sample_clock', 'rosgraph_msgs/msg/Clock')
+    writer.write(topic, 0, cdr.pack_clock(0))
+    writer.close()
+    writer.write(topic, 1, cdr.pack_clock(1))
+    writer.close()
+    assert open_bag(tmp_path / 'b').topics['/daq/sample_clock'].count == 1

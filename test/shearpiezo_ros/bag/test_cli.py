@@ -1,0 +1,116 @@
+"""``shearpiezo bag ...`` as users run it: the installed executable, as a subprocess."""
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from synthetic_bags import CHANGES, simulate, write_bag
+
+SHEARPIEZO = os.path.join(os.path.dirname(sys.executable), 'shearpiezo')
+
+
+def run(*args):
+    return subprocess.run([SHEARPIEZO, 'bag', *map(str, args)], capture_output=True,
+                          text=True, timeout=120)
+
+
+def assert_one_line_error(result, *words):
+    assert result.returncode != 0, result.stdout
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and 'Traceback' not in result.stderr, result.stderr
+    for word in words:
+        assert word in lines[0], lines[0]
+
+
+def test_info_lists_topics_counts_rates_and_parameter_changes(recorded_bag):
+    result = run('info', recorded_bag)
+    assert result.returncode == 0, result.stderr
+    assert 'storage:  mcap, metadata version 9' in result.stdout
+    assert '/sensor/voltage' in result.stdout and '2000' in result.stdout
+    assert 'parameter changes: 4' in result.stdout and 'gain = 0.6' in result.stdout
+    summary = json.loads(run('info', recorded_bag, '--json').stdout)
+    voltage = next(t for t in summary['topics'] if t['name'] == '/sensor/voltage')
+    assert voltage['count'] == 2000 and voltage['rate_hz'] == pytest.approx(2000.0)
+    assert summary['duration_s'] == pytest.approx(1999 * 5e-4)
+    assert [c['stamp_s'] for c in summary['parameter_changes']] == \
+        pytest.approx([k * 5e-4 for k in sorted(CHANGES)])
+
+
+def test_export_npz_and_csv_time_from_the_first_sample(recorded_bag, tmp_path):
+    out = tmp_path / 'run.npz'
+    result = run('export', recorded_bag, '-o', out, '--topics', '/sensor/voltage')
+    assert result.returncode == 0, result.stderr
+    data = np.load(out)
+    assert np.array_equal(data['/sensor/voltage:value'], simulate(2000, CHANGES)[0])
+    assert data['/sensor/voltage:time_s'][:2].tolist() == [0.0, 5e-4]
+    csv = tmp_path / 'run.csv'
+    assert run('export', recorded_bag, '-o', csv).returncode == 0
+    lines = csv.read_text().splitlines()
+    assert lines[0] == 'topic,time_s,value,flag' and len(lines) == 1 + 2 * 2000
+
+
+def test_plot_writes_a_png(recorded_bag, tmp_path):
+    out = tmp_path / 'run.png'
+    result = run('plot', recorded_bag, '-o', out)
+    assert result.returncode == 0, result.stderr
+    assert out.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+
+
+def test_replay_says_bit_identical_or_names_the_first_differing_sample(tmp_path):
+    v_s, commands = simulate(1000, {})
+    good = write_bag(tmp_path / 'good', v_s, commands, {})
+    result = run('replay', good)
+    assert result.returncode == 0 and 'bit-identical' in result.stdout
+    commands[321] += 1e-9
+    result = run('replay', write_bag(tmp_path / 'bad', v_s, commands, {}))
+    assert result.returncode == 1 and result.stdout.startswith('sample 321 (t = 0.160500 s)')
+
+
+def test_an_existing_output_is_refused_and_kept(recorded_bag, tmp_path):
+    out = tmp_path / 'keep.csv'
+    out.write_text('mine')
+    assert_one_line_error(run('export', recorded_bag, '-o', out), str(out), 'exists')
+    assert_one_line_error(run('plot', recorded_bag, '-o', tmp_path / 'x.jpg'), 'png')
+    assert out.read_text() == 'mine'
+    assert run('export', recorded_bag, '-o', out, '--overwrite').returncode == 0
+
+
+def make_truncated(path):
+    v_s, commands = simulate(20000, {})
+    write_bag(path, v_s, commands, {})
+    os.truncate(path / f'{path.name}.mcap', 100)
+
+
+@pytest.mark.parametrize('make, words', [
+    (lambda p: None, ['no such file']),
+    (lambda p: p.write_text('text'), ['not a bag']),
+    (lambda p: p.mkdir(), ['not a bag']),
+    (make_truncated, []),
+])
+def test_bad_bags_are_one_line_errors(tmp_path, make, words):
+    path = tmp_path / 'bag'
+    make(path)
+    for verb in (('info',), ('export', '-o', tmp_path / 'o.csv'), ('replay',)):
+        result = run(verb[0], path, *verb[1:])
+        if verb[0] == 'info' and make is make_truncated:
+            assert result.returncode == 0 and 'damage:' in result.stdout  # says what is cut
+            continue
+        assert_one_line_error(result, str(path), *words)
+    assert not (tmp_path / 'o.csv').exists()
+
+
+def test_missing_topics_and_type_mismatches_are_named(recorded_bag, tmp_path):
+    assert_one_line_error(run('export', recorded_bag, '-o', tmp_path / 'o.csv', '--topics',
+                              '/laser/tip_displacement'), 'no topic /laser/tip_displacement')
+    assert_one_line_error(run('export', recorded_bag, '-o', tmp_path / 'o.csv', '--topics',
+                              '/rig/parameter_log'), 'rcl_interfaces/msg/ParameterEvent')
+    assert not (tmp_path / 'o.csv').exists()
+
+
+def test_record_refuses_an_existing_bag_and_leaves_it_whole(recorded_bag):
+    before = {p.name: p.stat().st_size for p in recorded_bag.iterdir()}
+    result = run('record', '-o', recorded_bag)
+    assert_one_line_error(result, str(recorded_bag), 'exists')
+    assert {p.name: p.stat().st_size for p in recorded_bag.iterdir()} == before
