@@ -11,6 +11,7 @@ import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.node import NodeNameNonExistentError
 
 from shearpiezo_ros import cdr, model_defaults, topics
 from shearpiezo_ros.analysis import LatencyHistogram
@@ -55,7 +56,7 @@ class SimNode(RigNode):
         self.declare('duration_s', 0.0, 'simulated seconds to run, then exit (0: forever)',
                      bounds=(0.0, 1e9))
         self.declare('wait_for_subscribers', '', 'comma-separated node names (a bag recorder) '
-                     'that must subscribe to every loop topic before the first sample',
+                     'whose subscriptions must be discovered before the first sample',
                      read_only=True)
         for field, default in DISTURBANCE_DEFAULTS.items():
             self.declare(f'disturbance.{field}', default, DISTURBANCE_HELP[field])
@@ -103,21 +104,27 @@ class SimNode(RigNode):
 
     # -- stepping --------------------------------------------------------------------
     def _graph_ready(self):
-        """Every link of the loop discovered (and the ``wait_for_subscribers`` nodes on
-        each), then ``start_delay_s`` for the matching.
+        """Every link of the loop discovered (and the ``wait_for_subscribers`` nodes'
+        subscriptions), then ``start_delay_s`` for the matching.
 
         A sample lost to a late match would be a deadline miss, so lockstep runs start
         only once the whole chain is there.
         """
         complete = all(self.count_publishers(t.name) and self.count_subscribers(t.name)
-                       for t in LOOP_TOPICS) and all(
-            any(info.node_name == name for info in self.get_subscriptions_info_by_topic(t.name))
-            for name in self.wait_for for t in LOOP_TOPICS)
+                       for t in LOOP_TOPICS) and all(map(self._subscribing, self.wait_for))
         if not complete:
             self._ready_since = None
         elif self._ready_since is None:
             self._ready_since = time.monotonic()
         return complete and time.monotonic() - self._ready_since >= self.start_delay_s
+
+    def _subscribing(self, name):
+        """Node ``name``'s subscriptions are discovered (a node announces all it has at
+        once; ``start_delay_s`` then covers the matching)."""
+        try:
+            return bool(self.get_subscriber_names_and_types_by_node(name, '/'))
+        except NodeNameNonExistentError:
+            return False
 
     def _publish_sample(self):
         """The loop's inputs at t_k: the scan tick, then the sensor charge."""

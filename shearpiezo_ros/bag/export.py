@@ -41,6 +41,11 @@ def _stamps(bag, name):
                       for _, m in bag.messages(name)], dtype=np.int64),)
 
 
+def first_sample_ns(bag, names):
+    """The stamp [ns] that :func:`columns` counts time from, for topics ``names``."""
+    return _first_sample_ns(bag, {name: _stamps(bag, name) for name in names})
+
+
 def _first_sample_ns(bag, stamps):
     """The first sample's stamp: the scan clock's first tick, else the earliest stamp."""
     if SAMPLE_CLOCK in bag.topics and bag.topics[SAMPLE_CLOCK].msgtype == CLOCK_TYPE:
