@@ -1,0 +1,38 @@
+"""Online replay: the shipped bag's V_s played in lockstep into a live ppf_controller, whose
+commands must equal the recorded ones bit for bit."""
+import pathlib
+import time
+
+from harness.processes import wait_until
+from shearpiezo_ros import paths, topics
+from shearpiezo_ros.bag import ACTUATOR_COMMAND
+from shearpiezo_ros.bag.reader import open_bag
+
+SHIPPED = pathlib.Path(__file__).resolve().parents[1] / 'data' / 'ppf_gain_step'
+
+
+def test_a_live_controller_fed_the_bag_in_lockstep_sends_the_recorded_commands(
+        processes, probe_node, tmp_path):
+    """The live commands are recorded by bag_recorder (the probe is too slow for the
+    lockstep rate) and compared with the bag's, sample by sample."""
+    recorder = processes.start('bag_recorder', '--ros-args', '-p', f'output:={tmp_path / "live"}',
+                               '-p', f'topics:={topics.ACTUATOR_COMMAND.name}')
+    processes.start('ppf_controller', '--ros-args', '--params-file',
+                    str(paths.config_path('sim_rig.yaml')))  # gain 0.3, disabled: the bag sets
+    wait_until(lambda: probe_node.count_publishers(topics.ACTUATOR_COMMAND.name) > 0 and
+               probe_node.count_subscribers(topics.ACTUATOR_COMMAND.name) > 0, 20,
+               what='the controller and the recorder')
+    time.sleep(0.5)  # the recorder's match
+    player = processes.start('bag_player', '--ros-args', '-p', f'bag:={SHIPPED}',
+                             '-p', 'lockstep:=true')
+    player.wait(timeout=120)
+    assert player.returncode == 0, processes.log(player)
+    processes.stop(recorder)
+    answers = open_bag(tmp_path / 'live').scalars(ACTUATOR_COMMAND)
+    live = dict(zip(answers.stamp_ns.tolist(), answers.value.tolist()))
+    recorded = open_bag(SHIPPED).scalars(ACTUATOR_COMMAND)
+    assert len(live) == len(recorded.stamp_ns) == 3000
+    differing = [(int(s), v, live.get(int(s))) for s, v in zip(recorded.stamp_ns,
+                                                                recorded.value)
+                 if live.get(int(s)) != v]
+    assert not differing, differing[:3]
