@@ -26,6 +26,7 @@ SAMPLE_STAMPED = {topics.CLOCK.name, topics.SAMPLE_CLOCK.name, topics.PARAMETER_
                   *(t.name for t in topics.ALL_TOPICS if t.type.__name__ == 'Vector3Stamped')}
 _STAMP = struct.Struct('<iI')
 HISTORY_DEPTH = 20000  # samples per topic: 10 s at 2 kHz
+DRAIN_S, QUIET_S = 10.0, 0.05  # at stop: take queued messages until none came for QUIET_S
 
 
 class BagRecorder(RigNode):
@@ -76,7 +77,14 @@ class BagRecorder(RigNode):
             self.finished.set_result(True)
 
     def on_shutdown(self):
-        """Close the bag (index, summary, metadata.yaml); what arrives later is dropped."""
+        """Take what is still queued (the last samples of a run that just ended), then
+        close the bag (index, summary, metadata.yaml); what arrives later is dropped."""
+        deadline = time.monotonic() + DRAIN_S
+        while time.monotonic() < deadline:
+            before = sum(self.writer.counts.values())
+            self.executor.spin_once(timeout_sec=QUIET_S)
+            if sum(self.writer.counts.values()) == before:
+                break
         for subscription in self._subscriptions:
             self.destroy_subscription(subscription)
         self.writer.close()

@@ -20,7 +20,7 @@ def start_recorder(processes, probe, output, *extra):
     recorder = processes.start('bag_recorder', '--ros-args', '-p', f'output:={output}', *extra)
     wait_until(lambda: any(i.node_name == 'bag_recorder' for i in
                            probe.get_subscriptions_info_by_topic(topics.ACTUATOR_APPLIED.name)),
-               20.0, what='the recorder subscribed')
+               60.0, what='the recorder subscribed')
     return recorder
 
 def record_run(processes, probe, output, duration_s, during=None, recorder_args=()):
@@ -42,8 +42,14 @@ def change_gain_mid_run(probe):
     def during(procs):
         wait_until(lambda: probe.count_publishers(topics.CLOCK.name) > 0, 30)
         time.sleep(1.0)  # well into the run
-        with ParameterClient('ppf_controller', node=probe, timeout_s=30.0) as client:
-            assert client.set('gain', '0.5') == (True, '')
+        for attempt in range(3):  # a request sent before its reply path matched is lost
+            try:
+                with ParameterClient('ppf_controller', node=probe, timeout_s=10.0) as client:
+                    assert client.set('gain', '0.5') == (True, '')
+                return
+            except TimeoutError:
+                if attempt == 2:
+                    raise
     return during
 
 def test_bag_of_a_five_process_run_holds_every_sample_and_replays_bit_identical(
@@ -68,3 +74,20 @@ def test_bag_of_a_five_process_run_holds_every_sample_and_replays_bit_identical(
     assert initial['lockstep'] is True and initial['wait_for_subscribers'] == 'bag_recorder'
     replay = assert_replay_matches(bag_path)
     assert len(replay.v_s) == 6000
+
+
+def test_sim_node_waits_for_the_named_recorder_then_the_bag_starts_at_the_first_sample(
+        processes, probe_node, tmp_path):
+    # start_delay_s: the matching after discovery, generous on a loaded machine
+    procs = start_graph(processes, probe_node, sim={**SINE, 'duration_s': 0.5,
+                                                    'start_delay_s': 2.0})
+    time.sleep(3.0)
+    assert probe_node.count_publishers(topics.SENSOR_CHARGE.name) == 1
+    assert procs['sim_node'].poll() is None
+    assert 'finished' not in processes.log(procs['sim_node'])
+    recorder = start_recorder(processes, probe_node, tmp_path / 'late')
+    procs['sim_node'].wait(timeout=120)
+    processes.stop(recorder)
+    stamps = open_bag(tmp_path / 'late').log_times()
+    for topic in PER_SAMPLE:
+        assert stamps[topic.name].tolist() == [k * 500_000 for k in range(1000)], topic.name

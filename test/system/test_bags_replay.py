@@ -36,3 +36,27 @@ def test_a_live_controller_fed_the_bag_in_lockstep_sends_the_recorded_commands(
                                                                 recorded.value)
                  if live.get(int(s)) != v]
     assert not differing, differing[:3]
+
+
+def test_timed_playback_republishes_every_message_with_its_timing_and_a_clock(
+        processes, probe_node, tmp_path):
+    recorder = processes.start('bag_recorder', '--ros-args', '-p', f'output:={tmp_path / "re"}',
+                               '-p', 'topics:=/sensor/voltage,/laser/tip_displacement,/clock')
+    wait_until(lambda: probe_node.count_subscribers(topics.CLOCK.name) > 0, 20,
+               what='the recorder')
+    time.sleep(0.5)
+    started = time.monotonic()
+    player = processes.start('bag_player', '--ros-args', '-p', f'bag:={SHIPPED}',
+                             '-p', 'rate:=1.0', '-p',
+                             'topics:=/sensor/voltage,/laser/tip_displacement')
+    player.wait(timeout=60)
+    took_s = time.monotonic() - started
+    assert player.returncode == 0, processes.log(player)
+    processes.stop(recorder)
+    original, replayed = open_bag(SHIPPED), open_bag(tmp_path / 're')
+    for name in ('/sensor/voltage', '/laser/tip_displacement'):
+        a, b = original.scalars(name), replayed.scalars(name)
+        assert a.stamp_ns.tolist() == b.stamp_ns.tolist() and a.value.tolist() == b.value.tolist()
+    clock = replayed.log_times()[topics.CLOCK.name]
+    assert len(clock) > 100 and clock.max() >= 1.4e9  # the bag's time, ~1.5 s of it
+    assert took_s > 1.4  # at the bag's own pace, not as fast as possible
