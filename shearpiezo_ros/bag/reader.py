@@ -71,16 +71,24 @@ class Bag:
 
     def raw(self, name):
         """[(log time ns, serialized bytes), ...] of topic ``name`` in log-time order."""
-        self.require(name)
+        return self.raw_many([name])[name]
+
+    def raw_many(self, names):
+        """{name: [(log time ns, bytes), ...]} of topics ``names``, in one pass."""
+        for name in names:
+            self.require(name)
         if self._raw is not None:
-            return self._raw[name]
+            return {name: self._raw[name] for name in names}
+        rows = {name: [] for name in names}
         try:
             with Reader(self.path) as reader:
-                wanted = [c for c in reader.connections if c.topic == name]
-                return [(t, data) for _, t, data in reader.messages(connections=wanted)]
+                wanted = [c for c in reader.connections if c.topic in rows]
+                for connection, t, data in reader.messages(connections=wanted):
+                    rows[connection.topic].append((t, data))
         except _READ_ERRORS as error:
-            raise BagError(f'{self.path}: damaged {self.storage} bag while reading {name}: '
-                           f'{error}') from None
+            raise BagError(f'{self.path}: damaged {self.storage} bag while reading '
+                           f'{", ".join(names)}: {error}') from None
+        return rows
 
     def messages(self, name):
         """[(log time ns, decoded message), ...]; types from the bag's own definitions."""
@@ -89,19 +97,14 @@ class Bag:
 
     def scalars(self, name):
         """A Vector3Stamped topic as :class:`Scalars`, decoded straight from the bytes."""
-        self.require(name, SCALAR_TYPE)
-        blobs = [data for _, data in self.raw(name)]
-        if all(len(b) == _SCALAR_DTYPE.itemsize for b in blobs):
-            rows = np.frombuffer(b''.join(blobs), dtype=_SCALAR_DTYPE)
-            if np.all(rows['cdr'] == 0x0100) and np.all(rows['frame_length'] == 1):
-                stamps = rows['sec'].astype(np.int64) * 1_000_000_000 + rows['nanosec']
-                return Scalars(stamps, rows['x'].copy(), rows['y'].copy())
-        decoded = [TYPESTORE.deserialize_cdr(b, SCALAR_TYPE) for b in blobs]
-        return Scalars(
-            np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
-                      for m in decoded], dtype=np.int64),
-            np.array([m.vector.x for m in decoded]), np.array([m.vector.y for m in decoded]))
+        return self.scalars_many([name])[name]
 
+    def scalars_many(self, names):
+        """{name: :class:`Scalars`} of Vector3Stamped topics ``names``, in one pass."""
+        for name in names:
+            self.require(name, SCALAR_TYPE)
+        return {name: _scalars([data for _, data in rows])
+                for name, rows in self.raw_many(names).items()}
     def log_times(self):
         """{topic: log times [ns, int64]} of every topic, in one pass over the bag."""
         if self._raw is not None:
@@ -115,6 +118,21 @@ class Bag:
             except _READ_ERRORS as error:
                 raise BagError(f'{self.path}: damaged {self.storage} bag: {error}') from None
         return {name: np.array(times, dtype=np.int64) for name, times in rows.items()}
+
+
+def _scalars(blobs):
+    """Scalars from serialized Vector3Stamped messages: vectorised for the rig's own
+    layout (empty frame_id, little-endian), message by message otherwise."""
+    if all(len(b) == _SCALAR_DTYPE.itemsize for b in blobs):
+        rows = np.frombuffer(b''.join(blobs), dtype=_SCALAR_DTYPE)
+        if np.all(rows['cdr'] == 0x0100) and np.all(rows['frame_length'] == 1):
+            stamps = rows['sec'].astype(np.int64) * 1_000_000_000 + rows['nanosec']
+            return Scalars(stamps, rows['x'].copy(), rows['y'].copy())
+    decoded = [TYPESTORE.deserialize_cdr(b, SCALAR_TYPE) for b in blobs]
+    return Scalars(
+        np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+                  for m in decoded], dtype=np.int64),
+        np.array([m.vector.x for m in decoded]), np.array([m.vector.y for m in decoded]))
 
 
 def open_bag(path):

@@ -70,8 +70,8 @@ def replay_bag(bag, node=CONTROLLER_NODE):
     BagError
         If the bag lacks the sensor voltage, the commands or the controller's parameters.
     """
-    sensor = bag.scalars(SENSOR_VOLTAGE)
-    command = bag.scalars(ACTUATOR_COMMAND)
+    read = bag.scalars_many([SENSOR_VOLTAGE, ACTUATOR_COMMAND])
+    sensor, command = read[SENSOR_VOLTAGE], read[ACTUATOR_COMMAND]
     node_changes = [c for c in parameters.changes(bag) if c.node == node]
     if not node_changes or not node_changes[0].initial:
         raise BagError(f'{bag.path}: no initial parameter values of {node} in '

@@ -1,0 +1,188 @@
+"""Bags, measured in one run (figures printed; nothing is asserted).
+
+* offline replay of a 60 s, 2 kHz bag holding every topic the recorder writes: speed as a
+  multiple of real time, and where the time goes (reading V_s, reading the commands, the
+  parameter log, the PPF core);
+* bag size per simulated minute, MCAP and sqlite3;
+* the recorder at the graph's lockstep rate, five processes and --composed: messages lost
+  per topic against the sample count, and the recorder's CPU time.
+Run as `make bench` (or alone: .venv/bin/python bench/bench_bag.py [--no-graph]) inside a
+loopback-only network namespace; DDS stays on loopback.
+"""
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+import yaml
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 200))
+BIN = pathlib.Path(sys.executable).parent
+RATE_HZ, PERIOD_NS = 2000.0, 500_000
+INITIAL = {'enabled': True, 'gain': 0.3, 'damping': 0.3, 'frequency_hz': 29.5,
+           'h0': -3.6e-5, 'sample_rate_hz': RATE_HZ, 'output_limit_v': 200.0}
+SCALAR_TOPICS = ('/beam/sensor_charge', '/beam/base_acceleration', '/beam/tip_displacement',
+                 '/sensor/voltage', '/laser/tip_displacement', '/controller/actuator_command',
+                 '/actuator/applied_voltage')
+
+
+def parameter_event(stamp_ns, values, initial):
+    from shearpiezo_ros.bag.store import TYPESTORE
+    t = TYPESTORE.types
+    kinds = {bool: (1, 'bool_value'), float: (3, 'double_value')}
+    params = []
+    for name, value in values.items():
+        kind, field = kinds[type(value)]
+        fields = dict(type=kind, bool_value=False, integer_value=0, double_value=0.0,
+                      string_value='', byte_array_value=np.array([], np.uint8),
+                      bool_array_value=np.array([], bool),
+                      integer_array_value=np.array([], np.int64),
+                      double_array_value=np.array([], np.float64), string_array_value=[])
+        fields[field] = value
+        params.append(t['rcl_interfaces/msg/Parameter'](
+            name=name, value=t['rcl_interfaces/msg/ParameterValue'](**fields)))
+    sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+    event = t['rcl_interfaces/msg/ParameterEvent'](
+        stamp=t['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec),
+        node='/ppf_controller', new_parameters=params if initial else [],
+        changed_parameters=[] if initial else params, deleted_parameters=[])
+    return TYPESTORE.serialize_cdr(event, 'rcl_interfaces/msg/ParameterEvent')
+
+
+def write_run(path, storage, seconds=60.0):
+    """A bag as the recorder writes a run: every per-sample topic, /clock every 10."""
+    from shearpiezo_ros import cdr
+    from shearpiezo_ros.bag.replay import ControllerModel
+    from shearpiezo_ros.bag.store import BagWriter
+    n = int(seconds * RATE_HZ)
+    v_s = np.sin(np.arange(n) * 2 * np.pi * 29.5 / RATE_HZ) * 0.04
+    commands = ControllerModel(INITIAL).block(v_s)
+    with BagWriter(path, storage) as writer:
+        clock = writer.add_topic('/clock', 'rosgraph_msgs/msg/Clock')
+        sample_clock = writer.add_topic('/daq/sample_clock', 'rosgraph_msgs/msg/Clock')
+        scalars = {name: writer.add_topic(name, 'geometry_msgs/msg/Vector3Stamped')
+                   for name in SCALAR_TOPICS}
+        log = writer.add_topic('/rig/parameter_log', 'rcl_interfaces/msg/ParameterEvent')
+        writer.write(log, 0, parameter_event(0, INITIAL, True))
+        for k in range(n):
+            stamp = k * PERIOD_NS
+            writer.write(sample_clock, stamp, cdr.pack_clock(stamp))
+            for name, connection in scalars.items():
+                value = commands[k] if name == '/controller/actuator_command' else v_s[k]
+                writer.write(connection, stamp, cdr.pack_scalar(stamp, float(value)))
+            if k % 10 == 0:
+                writer.write(clock, stamp, cdr.pack_clock(stamp))
+    return n
+
+
+def offline_replay(directory):
+    from shearpiezo_ros.bag import parameters
+    from shearpiezo_ros.bag.reader import open_bag
+    from shearpiezo_ros.bag.replay import replay_bag
+    path = pathlib.Path(directory) / 'run60'
+    started = time.perf_counter()
+    n = write_run(path, 'mcap')
+    print(f'wrote a 60 s bag ({n} samples, {n * 8.1:.0f} messages) in '
+          f'{time.perf_counter() - started:.1f} s')
+    parts = {}
+    bag = open_bag(path)
+    for name, step in (('open', lambda: open_bag(path)),
+                       ('rosbags: every message', lambda: sum(1 for _ in _all(path))),
+                       ('read V_s + commands', lambda: bag.scalars_many(
+                           ['/sensor/voltage', '/controller/actuator_command'])),
+                       ('parameter log', lambda: parameters.changes(bag))):
+        started = time.perf_counter()
+        step()
+        parts[name] = time.perf_counter() - started
+    best = min(_timed(lambda: replay_bag(open_bag(path))) for _ in range(3))
+    replay = replay_bag(bag)
+    assert replay.first_difference() is None
+    started = time.perf_counter()
+    controller_block(replay.v_s)
+    parts['PPF core (process_block)'] = time.perf_counter() - started
+    print(f'offline replay of 60 s: {best:.2f} s = {60.0 / best:.0f}x real time (best of 3)')
+    for name, seconds in parts.items():
+        print(f'  {name:<26} {seconds:.3f} s')
+    return path
+
+
+def controller_block(v_s):
+    from shearpiezo_ros.bag.replay import ControllerModel
+    return ControllerModel(INITIAL).block(v_s)
+
+
+def _all(path):
+    from rosbags.rosbag2 import Reader
+    with Reader(path) as reader:
+        yield from reader.messages()
+
+
+def _timed(fn):
+    started = time.perf_counter()
+    fn()
+    return time.perf_counter() - started
+
+
+def sizes(directory, mcap_path):
+    mcap_mb = _size(mcap_path) / 1e6
+    sqlite = pathlib.Path(directory) / 'run60_sqlite'
+    write_run(sqlite, 'sqlite3')
+    print(f'bag size per simulated minute, every topic at 2 kHz: MCAP {mcap_mb:.1f} MB, '
+          f'sqlite3 {_size(sqlite) / 1e6:.1f} MB')
+
+
+def _size(path):
+    return sum(f.stat().st_size for f in pathlib.Path(path).iterdir())
+
+
+def recorder_at_lockstep(directory, composed, duration_s=10.0):
+    """Run the graph in lockstep with the recorder; count what the bag holds."""
+    from shearpiezo_ros import paths
+    from shearpiezo_ros.bag.reader import open_bag
+    config = yaml.safe_load(paths.config_path('sim_rig.yaml').read_text())
+    config['sim_node']['ros__parameters'].update(wait_for_subscribers='bag_recorder',
+                                                 start_delay_s=2.0)
+    config_path = pathlib.Path(directory) / f'graph{composed}.yaml'
+    config_path.write_text(yaml.safe_dump(config))
+    out = pathlib.Path(directory) / f'lockstep{"_composed" if composed else ""}'
+    recorder = subprocess.Popen([BIN / 'bag_recorder', '--ros-args', '-p', f'output:={out}'],
+                                start_new_session=True)
+    graph = subprocess.run([BIN / 'shearpiezo', 'graph', 'up', '--lockstep', '--duration',
+                            str(duration_s), '--config', config_path,
+                            *(['--composed'] if composed else [])],
+                           capture_output=True, text=True, timeout=600)
+    cpu_s = _cpu_s(recorder.pid)
+    os.killpg(recorder.pid, signal.SIGINT)
+    recorder.wait(timeout=60)
+    line = [x for x in (graph.stderr + graph.stdout).splitlines() if 'finished:' in x]
+    samples = int(duration_s * RATE_HZ)
+    counts = {name: info.count for name, info in open_bag(out).topics.items()}
+    lost = {name: samples - counts.get(name, 0)
+            for name in ('/daq/sample_clock', *SCALAR_TOPICS)}
+    print(f'recorder, lockstep {"composed" if composed else "five processes"} '
+          f'{duration_s:.0f} s: {line[-1].split("finished: ")[-1] if line else "?"}')
+    print(f'  lost per topic: {lost}; /clock {samples // 10 - counts.get("/clock", 0)}')
+    print(f'  recorder CPU {cpu_s:.1f} s for {sum(counts.values())} messages')
+
+
+def _cpu_s(pid):
+    fields = pathlib.Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def main():
+    with tempfile.TemporaryDirectory() as directory:
+        mcap_path = offline_replay(directory)
+        sizes(directory, mcap_path)
+        if '--no-graph' not in sys.argv:
+            for composed in (False, True):
+                recorder_at_lockstep(directory, composed)
+
+
+if __name__ == '__main__':
+    main()
