@@ -1,5 +1,5 @@
 """Regenerate ``test/data/ppf_gain_step``: a bag of the real five-process graph, in lockstep,
-with the PPF gain changed from 0.1 to 0.8 asked for at 0.5 s of the 1.5 s run (it takes effect a little later: the bag says
+with the PPF gain changed from 0.1 to 0.8 asked for at 0.75 s of the 1.5 s run (it takes effect a little later: the bag says
 at which sample).
 
     unshare -n sh -c 'ip link set lo up; .venv/bin/python test/data/make_ppf_gain_step.py'
@@ -25,7 +25,7 @@ OUTPUT = HERE / 'ppf_gain_step'
 BIN = pathlib.Path(sys.executable).parent
 TOPICS = ('/sensor/voltage', '/controller/actuator_command', '/laser/tip_displacement',
           '/rig/parameter_log')
-DURATION_S, CHANGE_AT_S = 1.5, 0.5
+DURATION_S, CHANGE_AT_S = 1.5, 0.75
 
 
 def graph_config(directory):
