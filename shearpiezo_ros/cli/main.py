@@ -14,6 +14,7 @@ SUBCOMMANDS = {
     'param': 'shearpiezo_ros.cli.param',
     'demo': 'shearpiezo_ros.cli.demo',
     'experiment': 'shearpiezo_ros.cli.experiment',
+    'bag': 'shearpiezo_ros.cli.bag',
 }
 
 

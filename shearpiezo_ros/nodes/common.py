@@ -23,6 +23,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from shearpiezo_ros import params_files, signals, topics
+from shearpiezo_ros.nodes.parameter_log import ParameterLog
 from shearpiezo_ros.param_values import TYPE_NAMES
 
 STEADY = ClockType.STEADY_TIME
@@ -39,6 +40,8 @@ class RigNode(Node):
     which builds the core objects from a full ``{name: value}`` dict and raises ValueError
     (naming the field) when the combination is invalid; then nothing changes.
     """
+
+    SAMPLE_STAMPED_PARAMETERS = False  # True: the node calls parameter_log.at_sample
 
     def __init__(self, name, **kwargs):
         super().__init__(name, **kwargs)
@@ -100,6 +103,7 @@ class RigNode(Node):
 
     def accept_runtime_changes(self):
         """From now on, parameter changes go through ``apply``; call at the end of __init__."""
+        self.parameter_log = ParameterLog(self)  # the values now, then every change
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
     def values(self):
@@ -111,6 +115,7 @@ class RigNode(Node):
             self.apply(candidate)
         except (ValueError, TypeError) as error:
             return SetParametersResult(successful=False, reason=str(error))
+        self.parameter_log.accepted(changes)
         return SetParametersResult(successful=True)
 
     def apply(self, values):
