@@ -19,6 +19,7 @@ from shearpiezo_ros import cdr, model_defaults, topics
 from shearpiezo_ros.analysis import LatencyHistogram
 from shearpiezo_ros.nodes.common import RateMeter, RigNode, main_for
 from sim_node.disturbance import DisturbanceSpec
+from sim_node.model import damping
 from sim_node.rig_sim import DaqOutputWatchdog, SimulatedRig
 
 # A real-time run that misses more of its deadlines than this is not real time any more.
@@ -67,10 +68,14 @@ class SimNode(RigNode):
         self.declare('wait_for_subscribers', '', 'comma-separated node names (a bag recorder) '
                      'whose subscriptions must be discovered before the first sample',
                      read_only=True)
+        self.declare('damping.zeta1', 0.0, 'modal damping ratio of mode 1 (0: the model '
+                     'file\'s); the model is re-discretised with it at start', read_only=True,
+                     bounds=(0.0, 0.99))
         for field, default in DISTURBANCE_DEFAULTS.items():
             self.declare(f'disturbance.{field}', default, DISTURBANCE_HELP[field])
         v = self.values()
-        self.model = _load(v['model_file'])
+        self.model = damping.with_modal_damping(_load(v['model_file']),
+                                                damping.overrides(v['damping.zeta1']))
         self.rig = SimulatedRig(self.model, v['sample_rate_hz'], self._disturbance_spec(v))
         self.period_ns = round(1e9 / v['sample_rate_hz'])
         self.lockstep = v['lockstep']
