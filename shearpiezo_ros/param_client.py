@@ -94,6 +94,10 @@ class ParameterClient:
             self._executor.shutdown(timeout_sec=1.0)
             self.node.destroy_node()
             self._context.try_shutdown()
+            # Delete the DDS participant now: left to the interpreter's exit, it goes as a
+            # killed process goes, and the next client's shared-memory port can then be
+            # one the graph still writes to as the dead one's (no node found, no answer).
+            self._context.destroy()
             self._executor = None
 
     # -- the verbs -------------------------------------------------------------------

@@ -33,10 +33,11 @@ def graph(tmp_path_factory, probe_node):
         group.stop_all()
 
 
-@pytest.fixture
-def ppf(graph, probe_node):
-    """A client on the probe, to read what the CLI did without the CLI."""
-    with ParameterClient(PPF, timeout_s=20.0, node=probe_node) as client:
+@pytest.fixture(scope='module')
+def ppf(graph):
+    """A client in this process (its own context, spun while it waits), to read what the
+    CLI did without the CLI."""
+    with ParameterClient(PPF, timeout_s=20.0) as client:
         yield client
 
 
