@@ -65,9 +65,9 @@ def _load(text):
 
 def _representable(value):
     """True if ``value`` fits a ParameterValue (a scalar, or a list of one scalar type)."""
-    if isinstance(value, list):
+    if isinstance(value, list):  # of scalars of one type (no nesting)
         kinds = {type(item) for item in value}
-        return len(kinds) == 1 and all(_representable(item) for item in value)
+        return len(kinds) == 1 and not kinds & {list} and all(map(_representable, value))
     if type(value) is int:
         return INT64[0] <= value <= INT64[1]
     return type(value) in TYPE_NAMES

@@ -8,7 +8,7 @@ import io
 import math
 
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given, settings, strategies as st
 
 from shearpiezo_ros.cli.main import build_parser
 
@@ -53,6 +53,7 @@ WORDS = st.sampled_from(['list', 'get', 'set', '/ppf_controller', 'ppf_controlle
                          'a\nb', '--t', '-inf'])
 
 
+@settings(deadline=None)  # building the parser imports modules: slow on a loaded machine
 @given(st.lists(st.one_of(WORDS, st.text(max_size=12)), max_size=6))
 def test_any_argument_list_parses_or_is_one_line(argv):
     args, status, out, err = parse(*argv)
