@@ -31,7 +31,7 @@ import rclpy  # noqa: E402  (after the environment: DDS stays on this machine)
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 
 from shearpiezo_ros import topics  # noqa: E402
-from shearpiezo_ros.cli.graph import stop_process  # noqa: E402
+from shearpiezo_ros.cli.graph import stop_all  # noqa: E402
 from shearpiezo_ros.nodes import common  # noqa: E402
 
 WARMUP_S = 0.5  # after the first round: discovery settles, as sim_node's start_delay_s
@@ -180,8 +180,7 @@ def rounds_per_s(ring, seconds, listeners=0, in_process=False):
                     raise RuntimeError(f'{name} exited with {proc.returncode}')
             time.sleep(0.05)
     finally:
-        for proc in (origin, *helpers.values()):
-            stop_process(proc)
+        stop_all({'origin': origin, **helpers})
     output.seek(0)
     text = output.read()
     found = RESULT.search(text)

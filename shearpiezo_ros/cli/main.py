@@ -19,7 +19,14 @@ SUBCOMMANDS = {
 
 
 class OneLineParser(argparse.ArgumentParser):
-    """argparse, with a command-line error as one line (no usage block) and status 2."""
+    """argparse, with a command-line error as one line (no usage block) and status 2,
+    named after the (sub)command that refused it."""
+
+    def parse_known_args(self, args=None, namespace=None):
+        namespace, extras = super().parse_known_args(args, namespace)
+        if extras:
+            self.error(f'unrecognized arguments: {" ".join(extras)}')
+        return namespace, extras
 
     def error(self, message):
         shown = ''.join(c if c.isprintable() else repr(c)[1:-1] for c in message)

@@ -12,23 +12,10 @@ import re
 import sys
 
 from shearpiezo_ros import param_values
+from shearpiezo_ros.cli.main import OneLineParser
 
 
-class _OneLineParser(argparse.ArgumentParser):
-    """Errors (unrecognized arguments too) in one line on stderr, exit status 2."""
-
-    def parse_known_args(self, args=None, namespace=None):
-        namespace, extras = super().parse_known_args(args, namespace)
-        if extras:
-            self.error(f'unrecognized arguments: {" ".join(extras)}')
-        return namespace, extras
-
-    def error(self, message):
-        message = message.replace('\r', '\\r').replace('\n', '\\n')  # an argument may hold them
-        self.exit(2, f'{self.prog}: error: {message} (see {self.prog} -h)\n')
-
-
-class _VerbParser(_OneLineParser):
+class _VerbParser(OneLineParser):
     """A verb's parser: negative numbers (``-1e9``, ``-inf``) are values, not options."""
 
     def __init__(self, **kwargs):
@@ -50,7 +37,6 @@ def _seconds(text):
 
 def register(subparsers):
     parser = subparsers.add_parser('param', help='list, get or set a running node\'s parameters')
-    parser.__class__ = _OneLineParser  # main's parser class, with one-line errors
     verbs = parser.add_subparsers(dest='verb', required=True, metavar='VERB',
                                   parser_class=_VerbParser)
     for verb, extra, help_text in (('list', (), 'the names of the node\'s parameters'),

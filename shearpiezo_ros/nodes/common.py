@@ -118,6 +118,16 @@ class RigNode(Node):
         self.parameter_log.accepted(changes)
         return SetParametersResult(successful=True)
 
+    def set_parameters_atomically(self, parameter_list):
+        """As rclpy's, but a name the node does not declare is refused with a reason naming
+        it (rclpy's own reason, which ``ros2 param set`` prints, lists no name)."""
+        undeclared = [p.name for p in parameter_list if not self.has_parameter(p.name)]
+        if undeclared:
+            names = ', '.join(repr(name) for name in undeclared)
+            return SetParametersResult(successful=False, reason=(
+                f'parameter {names} is not declared on {self.get_fully_qualified_name()}'))
+        return super().set_parameters_atomically(parameter_list)
+
     def apply(self, values):
         raise NotImplementedError
 

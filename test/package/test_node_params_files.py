@@ -120,3 +120,21 @@ def _cmdlines():
                     yield stream.read().decode(errors='replace')
             except OSError:
                 continue
+
+
+def test_setting_an_undeclared_parameter_is_refused_with_its_name():
+    """What `ros2 param set` prints: the parameter service passes the node's reason on."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from shearpiezo_ros.nodes.tip_laser import TipLaser
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = TipLaser(context=context)
+        result = node.set_parameters_atomically([Parameter('gian', value=0.5)])
+        assert not result.successful
+        assert result.reason == "parameter 'gian' is not declared on /tip_laser"
+        node.destroy_node()
+    finally:
+        context.try_shutdown()
