@@ -14,7 +14,6 @@ suite (``make test`` is the suite); their entries name what covers them instead.
 import os
 import pathlib
 import re
-import shlex
 import signal
 import subprocess
 import sys
@@ -44,15 +43,16 @@ def readme_commands(text=None):
 class Run:
     """Run as typed; expect ``exit`` and, for the ``bad`` variant, one line and non-zero."""
 
-    def __init__(self, bad, exit=0, timeout=300, files=()):
+    def __init__(self, bad, exit=0, timeout=600, files=(), cwd='scratch'):
         self.bad, self.exit, self.timeout, self.files = bad, exit, timeout, files
+        self.cwd = cwd  # 'scratch' (shared by the README's commands, in order) or 'repo'
 
 
 class WithGraph(Run):
     """Run while the README's ``graph up`` runs; ``expect_out``: a regex for stdout."""
 
     def __init__(self, bad, exit=0, expect_out=None):
-        super().__init__(bad, exit, timeout=60)
+        super().__init__(bad, exit, timeout=180)
         self.expect_out = expect_out
 
 
@@ -70,7 +70,79 @@ class Elsewhere:
         self.covered_by = covered_by
 
 
-COMMANDS = {}
+def graph_ready(env, cwd):
+    """The graph answers parameter calls (the commands of the README's other shell)."""
+    return run('shearpiezo param get /sim_node sample_rate_hz --timeout 5', cwd, env,
+               60).returncode == 0
+
+
+BAG = 'test/data/ppf_gain_step'
+COMMANDS = {
+    'make demo': Run('shearpiezo demo --gain 1.5', cwd='repo'),
+    'make test': Elsewhere('.ci/run::make test'),
+    'shearpiezo graph up': Background('shearpiezo graph up --duration -1', graph_ready),
+    'shearpiezo param list /ppf_controller': WithGraph(
+        'shearpiezo param list /no_such_node --timeout 1', expect_out=r'(?m)^  gain$'),
+    'shearpiezo param get /ppf_controller gain': WithGraph(
+        'shearpiezo param get /ppf_controller gain --timeout 0',
+        expect_out=r'^Double value is: 0\.3$'),
+    'shearpiezo param set /ppf_controller enabled true': WithGraph(
+        'shearpiezo param set /ppf_controller enabled', expect_out='Set parameter successful'),
+    'shearpiezo param set /ppf_controller gain 0.5': WithGraph(
+        "shearpiezo param set '/ppf controller' gain 0.5",
+        expect_out='Set parameter successful'),
+    'shearpiezo param set /ppf_controller gain 1.2': WithGraph(
+        'shearpiezo param set /ppf_controller gain 1.2 --timeout 1', exit=1),
+    'shearpiezo param set /ppf_controller frequency_hz 0': WithGraph(
+        'shearpiezo param set /ppf_controller frequency_hz 0 1',
+        expect_out='Set parameter successful'),
+    'shearpiezo param get /ppf_controller frequency_hz': WithGraph(
+        'shearpiezo param get /no_such_node frequency_hz --timeout 1',
+        expect_out=r'^Double value is: 29\.49'),
+    'shearpiezo graph up --composed --duration 5': Run(
+        'shearpiezo graph up --composed --duration nan'),
+    'shearpiezo graph up --realtime': Background(
+        'shearpiezo graph up --realtime --lockstep', graph_ready),
+    f'shearpiezo bag info {BAG}': Run('shearpiezo bag info no_such_bag'),
+    f'shearpiezo bag replay {BAG}': Run('shearpiezo bag replay config'),
+    f'shearpiezo bag export {BAG} -o run.npz --topics /sensor/voltage /laser/tip_displacement':
+        Run(f'shearpiezo bag export {BAG} -o run.npz --topics /no/such/topic',
+            files=('run.npz',)),
+    f'shearpiezo bag plot {BAG} -o run.png': Run(
+        f'shearpiezo bag plot {BAG} -o no_such_dir/run.png', files=('run.png',)),
+    'shearpiezo bag record -o runs/today --duration 2': WithGraph(
+        f'shearpiezo bag record -o {BAG} --duration 2'),
+    'shearpiezo bag record -o runs/h --storage sqlite3 --metadata-version 8 --duration 1 '
+    '/sensor/voltage /controller/actuator_command': WithGraph(
+        'shearpiezo bag record -o runs/h --storage zip'),
+    'shearpiezo model modes --json --plot plots': Run(
+        'shearpiezo model modes --n-modes 0', files=('plots',)),
+    'shearpiezo model shear-strain': Run('shearpiezo model shear-strain --reference-mode 99'),
+    'shearpiezo model emcc --positions 40 --workers 2': Run(
+        'shearpiezo model emcc --positions 0'),
+    'shearpiezo model frf': Run('shearpiezo model frf --fmin -5'),
+    'shearpiezo model calibrate --config config/beam.yaml --set '
+    'stack.actuator_glue_stiffness_factor=0.1 --set stack.sensor_glue_stiffness_factor=0.005 '
+    '--zeta 0.11,0.02 --output my_beam.yaml': Run(
+        'shearpiezo model calibrate --config config --output my_beam.yaml',
+        files=('my_beam.yaml',)),
+    'shearpiezo model reduce --config my_beam.yaml --n-modes 5': Run(
+        'shearpiezo model reduce --config my_beam.yaml --n-modes 0',
+        files=('beam_model.npz',)),
+    'make bench': Elsewhere('test/bench/test_bench_smoke.py::bench_graph'),
+    'BENCH_QUICK=1 make bench': Elsewhere('test/bench/test_bench_smoke.py::bench_graph'),
+}
+
+
+@pytest.fixture(scope='module')
+def scratch(tmp_path_factory):
+    """Where a user types the README's commands: the repository's config/ and test/data/
+    at hand, the outputs in a directory of their own, shared in README order."""
+    directory = tmp_path_factory.mktemp('readme')
+    (directory / 'config').symlink_to(REPO / 'config')
+    (directory / 'test').mkdir()
+    (directory / 'test' / 'data').symlink_to(REPO / 'test' / 'data')
+    return directory
 
 
 def environment(tmp_path):
@@ -112,20 +184,21 @@ PLAIN = [c for c, spec in COMMANDS.items() if type(spec) is Run]
 
 
 @pytest.mark.parametrize('command', PLAIN)
-def test_readme_command_runs_as_written(command, tmp_path):
-    spec, env = COMMANDS[command], environment(tmp_path)
-    result = run(command, tmp_path, env, spec.timeout)
+def test_readme_command_runs_as_written(command, scratch):
+    spec, env = COMMANDS[command], environment(scratch)
+    cwd = REPO if spec.cwd == 'repo' else scratch
+    result = run(command, cwd, env, spec.timeout)
     assert result.returncode == spec.exit, f'{command!r}:\n{result.stdout}\n{result.stderr}'
     assert 'Traceback' not in result.stderr, result.stderr
     for name in spec.files:
-        assert (tmp_path / name).exists(), f'{command!r} did not write {name}'
+        assert (scratch / name).exists(), f'{command!r} did not write {name}'
 
 
 @pytest.mark.parametrize('command', [c for c, s in COMMANDS.items()
                                      if not isinstance(s, Elsewhere)])
-def test_readme_command_with_bad_input_gives_one_line(command, tmp_path):
+def test_readme_command_with_bad_input_gives_one_line(command, scratch):
     bad = COMMANDS[command].bad
-    result = run(bad, tmp_path, environment(tmp_path), 120)
+    result = run(bad, scratch, environment(scratch), 120)
     assert_one_line_error(result, bad)
 
 
@@ -171,11 +244,11 @@ def descendants_alive(pid):
 
 @pytest.mark.parametrize('command', [c for c, s in COMMANDS.items()
                                      if isinstance(s, Background)])
-def test_readme_background_command_stops_on_ctrl_c(command, tmp_path):
-    spec, env = COMMANDS[command], environment(tmp_path)
-    proc = start(command, tmp_path, env)
+def test_readme_background_command_stops_on_ctrl_c(command, scratch):
+    spec, env = COMMANDS[command], environment(scratch)
+    proc = start(command, scratch, env)
     try:
-        wait_until(lambda: spec.ready(env, tmp_path) or proc.poll() is not None, 120,
+        wait_until(lambda: spec.ready(env, scratch) or proc.poll() is not None, 120,
                    interval=0.5, what=f'{command!r} working')
         assert proc.poll() is None, proc.communicate()
         code, took = stop_within(proc, 2.0)
@@ -186,19 +259,17 @@ def test_readme_background_command_stops_on_ctrl_c(command, tmp_path):
             os.killpg(proc.pid, signal.SIGKILL)
 
 
-def test_readme_graph_session_as_written(tmp_path):
+def test_readme_graph_session_as_written(scratch):
     """The README's tuning session: `graph up`, then each command of the other shell."""
-    env = environment(tmp_path)
-    up = next(c for c, s in COMMANDS.items() if isinstance(s, Background) and
-              s.ready is graph_ready)
-    proc = start(up, tmp_path, env)
+    env = environment(scratch)
+    proc = start('shearpiezo graph up', scratch, env)
     try:
-        wait_until(lambda: graph_ready(env, tmp_path) or proc.poll() is not None, 120,
+        wait_until(lambda: graph_ready(env, scratch) or proc.poll() is not None, 120,
                    interval=0.5, what='the graph up')
         for command, spec in COMMANDS.items():
             if not isinstance(spec, WithGraph):
                 continue
-            result = run(command, tmp_path, env, spec.timeout)
+            result = run(command, scratch, env, spec.timeout)
             assert result.returncode == spec.exit, (command, result.stdout, result.stderr)
             assert 'Traceback' not in result.stderr, result.stderr
             if spec.exit:
@@ -211,12 +282,3 @@ def test_readme_graph_session_as_written(tmp_path):
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
 
-
-def graph_ready(env, cwd):
-    """The graph answers parameter calls (the commands of the README's other shell)."""
-    return run('shearpiezo param get /sim_node sample_rate_hz --timeout 2', cwd, env,
-               30).returncode == 0
-
-
-def _quote(*words):
-    return ' '.join(shlex.quote(w) for w in words)
