@@ -15,10 +15,11 @@ from shearpiezo_ros.experiments.frf import PlantFrf
 
 SLEW_RATE_V_PER_S = 1e5          # the driver's default slew limit (config/sim_rig.yaml)
 VOLTAGE_LIMIT_V = model_only.VOLTAGE_LIMIT_V
+ADC_STEP_V = 2 * 10.0 / 2 ** 12  # sensor_acquisition's 12-bit ADC over +-10 V
 INJECTION_V = 100.0              # actuator chirp added to the PPF command (gains: V_s/V_a)
-# Base amplitude of the gains chirp: the predicted steady PPF command at the largest g
-# stays at this fraction of the voltage limit or below (the chirp's transient peaks less).
-BASE_COMMAND_SHARE = 0.5
+# Base amplitude of the gains chirp: the linear PPF command at the largest g peaks at this
+# fraction of the voltage limit (quantisation of V_s matters less the larger the signal).
+BASE_COMMAND_SHARE = 0.8
 
 
 def _graph():
@@ -113,9 +114,9 @@ def run_identify(opts, report):
     figures.update(measured, sweep_stop_hz=f_stop, wall_s=wall,
                    model=_model_settings(model),
                    coherence_min=float(coherence.min()) if coherence.size else None)
-    lsb = 2 * 10.0 / 2 ** 12
-    notes.append(f'V_s at the H0 plateau is {abs(measured["h0_v_per_v"]) * opts.amplitude / lsb:.1f}'
-                 ' ADC steps (12 bits, +-10 V): H0 carries the quantisation of the sensor')
+    steps = abs(measured['h0_v_per_v']) * opts.amplitude / ADC_STEP_V
+    notes.append(f'V_s at the H0 plateau is {steps:.1f} ADC steps (12 bits, +-10 V): H0 '
+                 'carries the quantisation of the sensor')
 
     def draw(out):
         models = {'H12 (m/V)': (model_plant.frequencies_hz, model_plant.h12),
@@ -140,7 +141,7 @@ def closed_loop_run(sample_rate_hz, zeta1, ppf, base_amplitude, period_s, inject
     """Base log chirp (one period, then one of decay), then, if ``inject_v``, an actuator
     chirp added to the PPF command (one period and one of decay). Returns the transient
     FRFs z2/z1'' and V_s/r on a 4x zero-padded grid (V_s/r None without injection),
-    the recording's largest |applied voltage| and the wall time."""
+    the recording's largest |actuator command| and the wall time."""
     graph, topics = _graph(), _topics()
     n = int(round(period_s * sample_rate_hz))
     f_stop = frf.sweep_stop_hz(1000.0, sample_rate_hz)[0]
@@ -155,14 +156,14 @@ def closed_loop_run(sample_rate_hz, zeta1, ppf, base_amplitude, period_s, inject
                                   'f1_hz': f_stop, 'amplitude_m_per_s2': base_amplitude,
                                   'duration_s': period_s})
     rec = graph.run(spec, progress)
-    base, tip, sensor, applied = (_series(rec, spec, t) for t in (
+    base, tip, sensor, command = (_series(rec, spec, t) for t in (
         topics.BASE_ACCELERATION, topics.TIP_LASER, topics.SENSOR_VOLTAGE,
-        topics.ACTUATOR_APPLIED))
+        topics.ACTUATOR_COMMAND))
     first, second = slice(0, 2 * n), slice(2 * n, 4 * n)
     tip_frf = identify.transient_frf(base[first], tip[first], sample_rate_hz, 8 * n)
     sensor_frf = (identify.transient_frf(r[second], sensor[second], sample_rate_hz, 8 * n)
                   if inject_v else None)
-    return tip_frf, sensor_frf, time_response.peak_abs(applied), rec['wall_s']
+    return tip_frf, sensor_frf, time_response.peak_abs(command), rec['wall_s']
 
 
 def _ppf(params, enabled=True):
@@ -170,9 +171,13 @@ def _ppf(params, enabled=True):
             'frequency_hz': float(params.frequency_hz), 'h0': float(params.h0)}
 
 
-def _base_amplitude(model, gains):
-    rows = model_only.gains_table(model, [max(gains)])
-    peak = rows[0]['command_v_per_m_per_s2_peak']
+def _base_amplitude(model, settings, sample_rate_hz, period_s):
+    """The base chirp amplitude [m/s^2], at most 1, that keeps the linear command of every
+    PPF setting at BASE_COMMAND_SHARE of the voltage limit (the model sets only this
+    excitation level, never a figure)."""
+    f_stop = frf.sweep_stop_hz(1000.0, sample_rate_hz)[0]
+    peak = max(model_only.chirp_command_peak(model, p, sample_rate_hz, period_s, f_stop)
+               for p in settings)
     return min(1.0, BASE_COMMAND_SHARE * VOLTAGE_LIMIT_V / peak) if peak > 0 else 1.0
 
 
@@ -188,7 +193,9 @@ def run_gains(opts, report):
         predicted = model_only.gains_table(model, opts.gains)
         plants[zeta] = model_only.plant_frf(model)
         measured = {}
-        amplitude = _base_amplitude(model, opts.gains)
+        amplitude = _base_amplitude(
+            model, [identify.paper_setting(f1, model.h0_v_per_v, max(max(opts.gains), 1e-3))],
+            opts.sample_rate, opts.period)
         if not opts.model_only:
             curves = {}
             for g in gains:
@@ -197,13 +204,18 @@ def run_gains(opts, report):
                                             amplitude, opts.period, INJECTION_V,
                                             progress.run())
                 walls.append(curves[g][3])
+            steps = abs(closed_loop.band_peak(plants[zeta].frequencies_hz, plants[zeta].h22,
+                                              f1)[0]) * INJECTION_V / ADC_STEP_V
+            notes.append(f'zeta1 = {zeta:g}: V_s/V_a is measured with a {INJECTION_V:g} V '
+                         f'chirp; V_s peaks at {steps:.1f} ADC steps, so its figures carry '
+                         'the quantisation of the sensor')
             open_tip, open_sensor = curves[0.0][0], curves[0.0][1]
             f = open_tip.frequencies_hz
             for g in opts.gains:
                 tip, sensor, peak_v, _ = curves[g]
                 measured[g] = {**_peak_figures(f, open_tip.response, tip.response,
                                                open_sensor.response, sensor.response, f1),
-                               'peak_applied_v': peak_v}
+                               'peak_command_v': peak_v}
                 if peak_v >= VOLTAGE_LIMIT_V * (1 - 1e-9):
                     notes.append(f'zeta1 = {zeta:g}, g = {g:g}: the actuator saturates')
         for row in predicted:
@@ -338,14 +350,16 @@ def run_tune(opts, report):
     if not opts.model_only:
         f1 = ident['f1_hz']
         # The open loop on the same grid and base chirp as the verification runs.
-        open_tip, _, _, wall = closed_loop_run(opts.sample_rate, zeta, {}, 1.0, opts.period,
-                                               0.0, progress.run())
+        amplitude = _base_amplitude(model, [tuned, paper], opts.sample_rate, opts.period)
+        figures['disturbance_amplitude_m_per_s2'] = amplitude
+        open_tip, _, _, wall = closed_loop_run(opts.sample_rate, zeta, {}, amplitude,
+                                               opts.period, 0.0, progress.run())
         walls.append(wall)
         f = open_tip.frequencies_hz
         for key, params in (('tuned', tuned), ('paper', paper)):
             readback = {}
             tip, _, peak_v, wall = closed_loop_run(
-                opts.sample_rate, zeta, {}, 1.0, opts.period, 0.0, progress.run(),
+                opts.sample_rate, zeta, {}, amplitude, opts.period, 0.0, progress.run(),
                 before_start=_apply_and_read_back(params, readback))
             walls.append(wall)
             figures[key]['measured'] = {
@@ -353,7 +367,9 @@ def run_tune(opts, report):
                                                                    tip.response, f1),
                 'lf_gain_change_db_15hz': closed_loop.gain_change_db(f, open_tip.response,
                                                                      tip.response),
-                'peak_applied_v': peak_v}
+                'peak_command_v': peak_v}
+            if peak_v >= VOLTAGE_LIMIT_V * (1 - 1e-9):
+                notes.append(f'{key}: the actuator saturates during the verification chirp')
             figures[key]['applied'] = readback
         figures['wall_s'] = float(sum(walls))
 

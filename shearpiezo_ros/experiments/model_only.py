@@ -120,6 +120,18 @@ def simulate(model, params, sample_rate_hz, disturbance, enable_at_s, duration_s
     return out
 
 
+def chirp_command_peak(model, params, sample_rate_hz, period_s, f_stop_hz):
+    """Largest |PPF command| [V] per m/s^2 of a base log chirp (1 Hz to ``f_stop_hz`` in
+    ``period_s``, then ``period_s`` of decay), linear loop: what sets the chirp amplitude
+    that keeps the graph's actuator under its limit (a sweep passes f1 too fast to build
+    the steady resonance, so this is below the steady-state figure)."""
+    from sim_node.disturbance import DisturbanceSpec
+    spec = DisturbanceSpec(mode='chirp', sweep='log', f0_hz=1.0, f1_hz=f_stop_hz,
+                           amplitude_m_per_s2=1.0, duration_s=period_s)
+    run = simulate(model, params, sample_rate_hz, spec, 0.0, 2 * period_s)
+    return time_response.peak_abs(run['command_v'])
+
+
 def _sine(model, amplitude, stop_s=math.inf):
     from sim_node.disturbance import DisturbanceSpec
     return DisturbanceSpec(mode='sine', amplitude_m_per_s2=amplitude,

@@ -108,7 +108,8 @@ def figures(switch, settle_off, settle_on, event_s, duration_s, limit_v):
         'tip_amplitude_off_m', 'tip_amplitude_on_m', 'steady_command_v',
         'settling_bound_m' (SETTLING_FRACTION x the amplitude off), 'settling_time_off_s',
         'settling_time_on_s', 'peak_command_v', 'peak_applied_v', 'saturated_fraction'
-        (over the switch and settle_on runs, where PPF acts).
+        (over the switch and settle_on runs, where PPF acts: the share of samples whose
+        command is at the limit; the applied voltage sits on the DAC grid just below it).
     """
     t, z = switch['time_s'], switch['tip_m']
     off = steady_amplitude(t, z, event_s - 1.0, event_s)
@@ -125,5 +126,5 @@ def figures(switch, settle_off, settle_on, event_s, duration_s, limit_v):
             'settling_time_on_s': settling_time(settle_on['time_s'], settle_on['tip_m'],
                                                 event_s, bound),
             'peak_command_v': peak_abs(command), 'peak_applied_v': peak_abs(applied),
-            'saturated_fraction': saturated_fraction(applied, limit_v)
+            'saturated_fraction': saturated_fraction(command, limit_v)
             if math.isfinite(limit_v) else 0.0}
