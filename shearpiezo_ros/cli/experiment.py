@@ -100,14 +100,17 @@ def _validate(args):
 
 
 def _out_dir(args):
+    """The output directory, created now (so a bad --out fails before any run); returns
+    (path, created)."""
     out = args.out or os.path.join('out', args.name)
+    created = not os.path.isdir(out)
     try:
         os.makedirs(out, exist_ok=True)
     except OSError as error:
         raise ValueError(f'--out {out}: cannot create the directory ({error.strerror})')
     if not os.access(out, os.W_OK | os.X_OK):
         raise ValueError(f'--out {out}: the directory is not writable')
-    return out
+    return out, created
 
 
 class ProgressBar:
@@ -154,9 +157,18 @@ def _print(summary, stream=sys.stdout):
 
 
 def run(args):
-    from shearpiezo_ros.experiments import drivers, summary
     _validate(args)
-    out = _out_dir(args)
+    out, created = _out_dir(args)
+    try:
+        return _run(args, out)
+    except BaseException:
+        if created and not os.listdir(out):  # leave nothing behind a failed run
+            os.rmdir(out)
+        raise
+
+
+def _run(args, out):
+    from shearpiezo_ros.experiments import drivers, summary
     bar = ProgressBar(args.name)
     try:
         figures, notes, draw = drivers.DRIVERS[args.name](args, bar)

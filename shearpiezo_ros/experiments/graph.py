@@ -201,6 +201,8 @@ def run(spec, progress=None):
             started = STEADY.now().nanoseconds
             common.spin_nodes(nodes, 'events')
             wall_s = (STEADY.now().nanoseconds - started) * 1e-9
+            if progress is not None:
+                progress(1.0)
             if thread is not None:
                 thread.join(timeout=1.0)
             out = fetch()

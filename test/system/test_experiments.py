@@ -1,0 +1,155 @@
+"""``shearpiezo experiment ...`` as a user runs it: the installed executable, the composed
+lockstep graph on loopback, short options. Each command runs once per module; the tests
+read what it wrote (summary.json with the documented keys, PNG plots) and check the
+graph's figures against the model-only fast path.
+"""
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from shearpiezo_ros.experiments import summary
+
+SHEARPIEZO = os.path.join(os.path.dirname(sys.executable), 'shearpiezo')
+SHORT = {
+    'identify': ['--period', '1'],
+    'identify-low': ['--period', '2', '--zeta1', '0.01'],
+    'gains': ['--period', '1', '--zeta1', '0.11', '--gains', '0.3'],
+    'time-response': ['--switch-at', '2', '--duration', '4'],
+    'tune': ['--period', '1'],
+}
+PNGS = {'identify': {'identify_frf.png'}, 'identify-low': {'identify_frf.png'},
+        'gains': {'gains_table_zeta0.11.png', 'gains_zeta0.11.png', 'nyquist_zeta0.11.png'},
+        'time-response': {'time_response.png'}, 'tune': {'tune.png', 'tune_nyquist.png'}}
+
+
+def shearpiezo(*args, cwd=None, timeout=900):
+    return subprocess.run([SHEARPIEZO, *args], capture_output=True, text=True, cwd=cwd,
+                          timeout=timeout)
+
+
+@pytest.fixture(scope='module')
+def results(tmp_path_factory):
+    """{case: (completed process, output dir, summary from --json)}, run lazily."""
+    cache = {}
+
+    def get(case):
+        if case not in cache:
+            out = tmp_path_factory.mktemp(case)
+            command = case.replace('-low', '')
+            proc = shearpiezo('experiment', command, *SHORT[case], '--out', str(out),
+                              '--json')
+            assert proc.returncode == 0, proc.stderr[-3000:]
+            cache[case] = (proc, out, json.loads(proc.stdout))
+        return cache[case]
+    return get
+
+
+def _keys(value):
+    if isinstance(value, dict):
+        for key, v in value.items():
+            yield key
+            if key != 'applied':
+                yield from _keys(v)
+    elif isinstance(value, list):
+        for v in value:
+            yield from _keys(v)
+
+
+@pytest.mark.parametrize('case', list(SHORT))
+def test_command_writes_its_summary_with_documented_keys_and_its_plots(results, case):
+    proc, out, printed = results(case)
+    written = json.loads((out / 'summary.json').read_text())
+    assert written == printed
+    assert written['experiment'] == case.replace('-low', '')
+    figures = {k: v for k, v in written.items() if k not in ('experiment', 'settings',
+                                                               'notes')}
+    assert set(_keys(figures)) <= set(summary.KEYS)
+    assert PNGS[case] <= {p.name for p in out.iterdir()}
+    assert all((out / p).stat().st_size > 1000 for p in PNGS[case])
+    assert '100%' in proc.stderr  # the progress bar ran to its end
+    assert written['wall_s'] > 0
+
+
+def test_identify_on_the_graph_agrees_with_the_model_only_path(results):
+    """Item 7: f1 within 1 %, zeta within 10 %, at both damping levels."""
+    for case, zeta in (('identify', 0.11), ('identify-low', 0.01)):
+        _, _, measured = results(case)
+        model = shearpiezo('experiment', 'identify', '--model-only', '--json', '--out',
+                           str(results(case)[1] / 'model'), *SHORT[case][2:])
+        predicted = json.loads(model.stdout)
+        assert measured['f1_hz'] == pytest.approx(predicted['f1_hz'], rel=0.01)
+        assert measured['zeta1'] == pytest.approx(predicted['zeta1'], rel=0.10)
+        assert measured['zeta1'] == pytest.approx(zeta, rel=0.10)
+        assert 'sweep stops at 800 Hz' in ' '.join(measured['notes'])
+
+
+def test_gains_peak_reduction_on_the_graph_agrees_with_the_prediction(results):
+    """Item 7: peak reduction within 0.5 dB where the actuator does not saturate; the
+    15 Hz rise within 0.5 dB too."""
+    _, _, out = results('gains')
+    (row,) = out['rows']
+    assert row['measured']['peak_command_v'] < 200.0
+    assert row['measured']['peak_reduction_db'] == pytest.approx(
+        row['predicted']['peak_reduction_db'], abs=0.5)
+    assert row['measured']['lf_gain_change_db_15hz'] == pytest.approx(
+        row['predicted']['lf_gain_change_db_15hz'], abs=0.5)
+
+
+def test_time_response_on_the_graph_matches_the_saturating_model(results):
+    """At 1 m/s^2 the PPF asks for more than 200 V: the graph must saturate as the model
+    with the limit does, and say so."""
+    _, _, out = results('time-response')
+    measured, model = out['measured'], out['saturating']
+    assert measured['saturated_fraction'] > 0
+    assert out['predicted']['peak_command_v'] > 200.0
+    assert out['linear_limit_m_per_s2'] < 1.0
+    for key in ('tip_amplitude_off_m', 'tip_amplitude_on_m'):
+        assert measured[key] == pytest.approx(model[key], rel=0.02)
+    assert measured['tip_amplitude_on_m'] < measured['tip_amplitude_off_m']
+    assert any('saturates' in note for note in out['notes'])
+
+
+def test_tune_applies_its_setting_to_the_live_controller_and_measures_it(results):
+    _, _, out = results('tune')
+    for key in ('tuned', 'paper'):
+        applied = out[key]['applied']
+        assert applied['enabled'] is True
+        assert applied['gain'] == pytest.approx(out[key]['gain'])
+        assert applied['damping'] == pytest.approx(out[key]['filter_damping'])
+        assert applied['frequency_hz'] == pytest.approx(out[key]['filter_frequency_hz'])
+        assert out[key]['measured']['peak_reduction_db'] > 0
+    # The tuner's own constraint: no more 15 Hz rise than the paper's setting predicts.
+    assert out['tuned']['predicted']['lf_gain_change_db_15hz'] <= \
+        out['paper']['predicted']['lf_gain_change_db_15hz'] + 1e-6
+
+
+@pytest.mark.parametrize('args, field', [
+    (['time-response', '--gain', '1.5'], '--gain'),
+    (['gains', '--gains', '0.1,1.2'], '--gains'),
+    (['identify', '--zeta1', '-1'], '--zeta1'),
+    (['identify', '--amplitude', '250'], '--amplitude'),
+    (['identify', '--sample-rate', 'fast'], '--sample-rate'),
+    (['tune', '--periods', '2'], '--periods'),
+])
+def test_bad_input_is_one_line_naming_the_option_and_nothing_is_written(tmp_path, args,
+                                                                      field):
+    out = tmp_path / 'out'
+    proc = shearpiezo('experiment', *args, '--out', str(out), timeout=60)
+    assert proc.returncode != 0
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and field in lines[0], proc.stderr
+    assert not out.exists()
+
+
+def test_unwritable_out_is_one_line_and_nothing_runs(tmp_path):
+    blocker = tmp_path / 'file'
+    blocker.write_text('x')
+    proc = shearpiezo('experiment', 'identify', '--model-only', '--out',
+                      str(blocker / 'sub'), timeout=60)
+    assert proc.returncode != 0
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and '--out' in lines[0], proc.stderr
+    assert blocker.read_text() == 'x'
