@@ -5,5 +5,11 @@ Modules: ``frf`` (chirp excitation, H1 estimates with coherence, the plant's FRF
 plateau of H22), ``closed_loop`` (closed-loop responses under PPF, peak reduction, the
 change at 15 Hz, margins), ``time_response`` (steady amplitude, settling, saturation, the
 linear limit), ``tuner`` (PPF settings from identified FRFs), ``summary`` (the JSON keys),
-``model_only`` (every figure straight from the reduced model), ``plots`` (PNG files).
+``model_only`` (every figure straight from the reduced model), ``plots`` (PNG files),
+``identify`` (the identification's chirp and estimates on recorded signals).
+
+All of these are ROS-free. ``graph`` runs the composed lockstep graph with an excitation
+node and records it (the one module here that imports rclpy); ``drivers`` holds one driver
+per experiment (graph runs or the model only -> figures, notes, plots), which
+``shearpiezo experiment`` calls.
 """

@@ -237,10 +237,14 @@ def run_gains(opts, report):
             model = model_only.load(zeta1=zeta)
             settings = {f'g = {g:g}': identify.paper_setting(f1, model.h0_v_per_v, g)
                         for g in opts.gains if g > 0}
+            margins = {f'g = {r["gain"]:g}: GM {r["predicted"]["gain_margin_db"]:.1f} dB, '
+                       f'modulus margin {r["predicted"]["modulus_margin"]:.2f}':
+                       identify.paper_setting(f1, model.h0_v_per_v, r['gain'])
+                       for r in mine if r['gain'] > 0}
             paths += [plots.gains_table(mine, out, f'gains_table_zeta{zeta:g}.png'),
                       plots.closed_loop_gains(plants[zeta], settings, f1, out,
                                               f'gains_zeta{zeta:g}.png'),
-                      plots.nyquist(plants[zeta], settings, out, f'nyquist_zeta{zeta:g}.png')]
+                      plots.nyquist(plants[zeta], margins, out, f'nyquist_zeta{zeta:g}.png')]
         return paths
     return figures, notes, draw
 
