@@ -161,10 +161,13 @@ def run(args):
     out, created = _out_dir(args)
     try:
         return _run(args, out)
-    except BaseException:
+    except KeyboardInterrupt:
+        print(f'shearpiezo experiment {args.name}: interrupted, nothing written',
+              file=sys.stderr)
+        return 130
+    finally:
         if created and not os.listdir(out):  # leave nothing behind a failed run
             os.rmdir(out)
-        raise
 
 
 def _run(args, out):

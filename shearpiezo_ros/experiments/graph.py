@@ -15,6 +15,7 @@ later).
 import dataclasses
 import math
 import os
+import signal
 import tempfile
 import threading
 
@@ -89,6 +90,7 @@ class ExcitationNode(Node):
         self._relay = relay
         self._publisher = None
         self._opened = threading.Event()
+        self._signals_wrapped = False
         source = PPF_COMMAND if relay else topics.SENSOR_VOLTAGE
         self.create_subscription(source.type, source.name,
                                  topics.scalar_callback(self._on_sample), source.qos, raw=True)
@@ -98,7 +100,29 @@ class ExcitationNode(Node):
         """Let the loop start (thread-safe: the publisher is made in the executor)."""
         self._opened.set()
 
+    def _stop_on_signals(self):
+        """Also end the spin through this node's ``finished`` on SIGINT/SIGTERM.
+
+        While lockstep keeps events flowing, EventsExecutor's spin_until_future_complete
+        does not return at its timeout, so the flag that spin_nodes' own handlers set is
+        not seen until the run ends; a done ``finished`` future ends the spin at once.
+        Called from the executor, i.e. after spin_nodes installed its handlers (which it
+        restores afterwards, replacing these).
+        """
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            previous = signal.getsignal(sig)
+
+            def handler(signum, frame, previous=previous):
+                if callable(previous):
+                    previous(signum, frame)
+                if not self.finished.done():
+                    self.finished.set_result(True)
+            signal.signal(sig, handler)
+
     def _open_when_asked(self):
+        if not self._signals_wrapped:
+            self._signals_wrapped = True
+            self._stop_on_signals()
         if self._opened.is_set():
             self._poll.cancel()
             self._publisher = topics.ScalarPublisher(self.create_publisher(
@@ -166,6 +190,11 @@ def run(spec, progress=None):
     -------
     dict
         {topic name: (time_s, values)} of :data:`RECORDED`, and 'wall_s' (spin time).
+
+    Raises
+    ------
+    KeyboardInterrupt
+        If SIGINT or SIGTERM stopped the graph before sim_node's duration ended.
     """
     with tempfile.TemporaryDirectory(prefix='shearpiezo_experiment_') as tmp:
         rate = [Parameter('sample_rate_hz', value=float(spec.sample_rate_hz))]
@@ -179,7 +208,8 @@ def run(spec, progress=None):
             nodes = [cls(parameter_overrides=rate) for cls in (
                 graph_nodes.ActuatorDriver, graph_nodes.SensorAcquisition,
                 graph_nodes.TipLaser)]
-            nodes.append(graph_nodes.SimNode(parameter_overrides=rate + _overrides(sim)))
+            sim_node = graph_nodes.SimNode(parameter_overrides=rate + _overrides(sim))
+            nodes.append(sim_node)
             excitation = ExcitationNode(spec.excitation_v, spec.sample_rate_hz,
                                         relay=spec.ppf is not None)
             nodes.append(excitation)
@@ -206,8 +236,11 @@ def run(spec, progress=None):
             if thread is not None:
                 thread.join(timeout=1.0)
             out = fetch()
+            completed = sim_node.finished.done()
     if thread is not None and thread.error:
         raise thread.error[0]
+    if not completed:  # SIGINT or SIGTERM stopped the spin: stop the whole experiment
+        raise KeyboardInterrupt
     out['wall_s'] = wall_s
     return out
 

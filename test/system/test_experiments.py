@@ -5,6 +5,7 @@ graph's figures against the model-only fast path.
 """
 import json
 import os
+import signal
 import subprocess
 import sys
 
@@ -153,3 +154,21 @@ def test_unwritable_out_is_one_line_and_nothing_runs(tmp_path):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and '--out' in lines[0], proc.stderr
     assert blocker.read_text() == 'x'
+
+
+def test_ctrl_c_stops_the_whole_experiment_with_one_line_and_writes_nothing(tmp_path):
+    out = tmp_path / 'out'
+    proc = subprocess.Popen([SHEARPIEZO, 'experiment', 'gains', '--zeta1', '0.11',
+                             '--period', '2', '--out', str(out)], stderr=subprocess.PIPE,
+                            stdout=subprocess.PIPE, text=True)
+    seen = ''
+    while '%' not in seen:  # the first run is spinning
+        seen += proc.stderr.read(1)
+        assert seen or proc.poll() is None
+    proc.send_signal(signal.SIGINT)
+    _, rest = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    lines = [line for line in (seen + rest).replace('\r', '\n').splitlines()
+             if line.strip() and '%' not in line and '[INFO]' not in line]
+    assert lines == ['shearpiezo experiment gains: interrupted, nothing written']
+    assert not out.exists()
