@@ -693,3 +693,46 @@ def closed_loop_base_to_tip(params, frequencies_hz, h11, h12, h21, h22):
         raise ValueError("1 - H22 K is zero at some frequency; the closed "
                          "loop is singular there")
     return h11 + h12 * k * h21 / return_difference
+
+
+class SwitchedPPF:
+    """What ppf_controller does with its parameters and samples: the PPF core, built from
+    the node's parameter values, retuned bumplessly, and switched on and off (off: 0 V, the
+    filter restarts from rest). The node and the bag replay both run this, so a replay
+    reproduces the node bit for bit.
+
+    Parameters
+    ----------
+    values : dict
+        ``gain``, ``damping``, ``frequency_hz``, ``h0``, ``enabled``, ``sample_rate_hz`` [Hz]
+        and ``output_limit_v`` [V], as the node's parameters hold them.
+    """
+
+    def __init__(self, values):
+        self.controller = None
+        self.enabled = False
+        self.apply(values)
+
+    def apply(self, values):
+        """Take a full set of parameter values; raises ValueError (naming the field) and
+        changes nothing when they are invalid."""
+        params = PPFParameters(gain=values['gain'], damping=values['damping'],
+                               frequency_hz=values['frequency_hz'], h0=values['h0'])
+        if self.controller is None:
+            self.controller = PPFController(params, values['sample_rate_hz'],
+                                            values['output_limit_v'])
+        else:
+            self.controller.retune(params)
+        if not values['enabled']:
+            self.controller.reset()
+        self.enabled = values['enabled']
+
+    def step(self, v_s):
+        """The command [V] for one sample of V_s [V]."""
+        return self.controller.step(v_s) if self.enabled else 0.0
+
+    def block(self, v_s):
+        """Commands [V] for consecutive samples ``v_s`` [V] (bit-identical to ``step``)."""
+        if self.enabled:
+            return self.controller.process_block(v_s)
+        return np.zeros(len(v_s))

@@ -1,16 +1,16 @@
 """Offline replay: the recorded sensor voltages through the PPF core, with the parameters
 in force at each sample, against the commands the controller sent.
 
-The controller node is a thin adapter over :class:`shearpiezo_ros.ppf.PPFController`; this
-does what its ``apply`` and ``_on_voltage`` do, change by change and sample by sample, so
-the replayed commands of a faithful recording are bit-identical to the recorded ones.
+The controller node is a thin adapter over :class:`shearpiezo_ros.ppf.SwitchedPPF`; this
+runs the same object change by change and sample by sample, so the replayed commands of a
+faithful recording are bit-identical to the recorded ones.
 """
 import dataclasses
 
 import numpy as np
 
 from shearpiezo_ros.bag import ACTUATOR_COMMAND, SENSOR_VOLTAGE, BagError, parameters
-from shearpiezo_ros.ppf import PPFController, PPFParameters
+from shearpiezo_ros.ppf import SwitchedPPF
 
 CONTROLLER_NODE = '/ppf_controller'
 
@@ -36,32 +36,6 @@ class Replay:
         return k, t_s, float(self.recorded[k]), float(self.replayed[k])
 
 
-class ControllerModel:
-    """What ppf_controller does with its parameters and samples, without ROS."""
-
-    def __init__(self, values):
-        self.controller = None
-        self.apply(values)
-
-    def apply(self, values):
-        params = PPFParameters(gain=values['gain'], damping=values['damping'],
-                               frequency_hz=values['frequency_hz'], h0=values['h0'])
-        if self.controller is None:
-            self.controller = PPFController(params, values['sample_rate_hz'],
-                                            values['output_limit_v'])
-        else:
-            self.controller.retune(params)
-        if not values['enabled']:
-            self.controller.reset()
-        self.enabled = values['enabled']
-
-    def block(self, v_s):
-        """Commands [V] for consecutive samples ``v_s`` [V] (bit-identical to step)."""
-        if self.enabled:
-            return self.controller.process_block(v_s)
-        return np.zeros(len(v_s))
-
-
 def replay_bag(bag, node=CONTROLLER_NODE):
     """Replay ``bag`` (an open :class:`~shearpiezo_ros.bag.reader.Bag`); see :class:`Replay`.
 
@@ -79,7 +53,7 @@ def replay_bag(bag, node=CONTROLLER_NODE):
     if len(sensor.stamp_ns) == 0:
         raise BagError(f'{bag.path}: no message on {SENSOR_VOLTAGE}')
     values = dict(node_changes[0].values)
-    model = ControllerModel(values)
+    model = SwitchedPPF(values)
     replayed = np.empty(len(sensor.value))
     start = 0
     for change in [*node_changes[1:], None]:

@@ -12,7 +12,7 @@ from std_msgs.msg import Float64MultiArray
 
 from shearpiezo_ros import model_defaults, topics
 from shearpiezo_ros.nodes.common import RateMeter, RigNode, main_for
-from shearpiezo_ros.ppf import PPFController, PPFParameters
+from shearpiezo_ros.ppf import SwitchedPPF
 
 _FROM_MODEL = ('frequency_hz', 'h0')  # 0 means the model's f1, H0
 
@@ -38,7 +38,7 @@ class PpfControllerNode(RigNode):
                      bounds=(1, 100000))
         self.rate = RateMeter()
         self._samples = 0
-        self._enabled = False
+        self.core = None
         self.controller = None
         self.add_pre_set_parameters_callback(self._zeros_from_model)
         self.set_parameters([self.get_parameter(name) for name in _FROM_MODEL])
@@ -67,34 +67,29 @@ class PpfControllerNode(RigNode):
                 for p in parameters]
 
     def apply(self, values):
-        params = PPFParameters(gain=values['gain'], damping=values['damping'],
-                               frequency_hz=values['frequency_hz'], h0=values['h0'])
-        if self.controller is None:
-            self.controller = PPFController(params, values['sample_rate_hz'],
-                                            values['output_limit_v'])
+        if self.core is None:
+            self.core = SwitchedPPF(values)
         else:
-            self.controller.retune(params)
-        if not values['enabled']:
-            self.controller.reset()
-        self._enabled = values['enabled']
+            self.core.apply(values)
+        self.controller = self.core.controller
         self._state_decimation = values['state_decimation']
 
     def _on_voltage(self, stamp_ns, sensor_v, _):
         self.parameter_log.at_sample(stamp_ns)  # accepted changes act from this sample
-        command = self.controller.step(sensor_v) if self._enabled else 0.0
+        command = self.core.step(sensor_v)
         self.rate.tick()
         self.command_pub.publish(command, stamp_ns)
         self._samples += 1
         if self._samples % self._state_decimation == 0:
             s = self.controller.state
             self.state_pub.publish(Float64MultiArray(data=[
-                command, s.v_a_1, float(self._enabled), float(self.controller.saturated)]))
+                command, s.v_a_1, float(self.core.enabled), float(self.controller.saturated)]))
 
     def _status(self):
         saturations = self.controller.saturation_count
         level = DiagnosticStatus.WARN if self.controller.saturated else DiagnosticStatus.OK
         p = self.controller.params
-        return level, 'enabled' if self._enabled else 'disabled', {
+        return level, 'enabled' if self.core.enabled else 'disabled', {
             'rate_hz': f'{self.rate.rate_hz():.1f}', 'gain': p.gain, 'damping': p.damping,
             'frequency_hz': p.frequency_hz, 'h0': p.h0, 'saturated_samples': saturations}
 

@@ -129,6 +129,18 @@ COMMANDS = {
     'shearpiezo model reduce --config my_beam.yaml --n-modes 5': Run(
         'shearpiezo model reduce --config my_beam.yaml --n-modes 0',
         files=('beam_model.npz',)),
+    'shearpiezo experiment identify --model-only': Run(
+        'shearpiezo experiment identify --model-only --zeta1 -1',
+        files=('out/identify/summary.json',)),
+    'shearpiezo experiment identify': Run(
+        'shearpiezo experiment identify --sample-rate 0', files=('out/identify/summary.json',)),
+    'shearpiezo experiment time-response --gain 0.3 --zeta1 0.11 --amplitude 1': Run(
+        'shearpiezo experiment time-response --gain 1.5',
+        files=('out/time-response/summary.json',)),
+    'shearpiezo experiment gains --gains 0.3 --zeta1 0.11 --period 1': Run(
+        'shearpiezo experiment gains --gains 0.3,2', files=('out/gains/summary.json',)),
+    'shearpiezo experiment tune --zeta1 0.11': Run(
+        'shearpiezo experiment tune --zeta1 1', files=('out/tune/summary.json',)),
     'make bench': Elsewhere('test/bench/test_bench_smoke.py::bench_graph'),
     'BENCH_QUICK=1 make bench': Elsewhere('test/bench/test_bench_smoke.py::bench_graph'),
 }
