@@ -70,17 +70,22 @@ def run(args):
     if outcome is None:
         print('shearpiezo demo: stopped before the run was over', file=sys.stderr)
         return 130
-    before, after = outcome
+    before, after, saturated = outcome
     print(f'\nLockstep simulation, base sine 1 m/s^2 at f1, PPF g = {args.gain} on at '
           f'{args.duration / 2:.1f} s:')
     print(f'  tip amplitude, PPF off: {before * 1e6:9.2f} um')
     print(f'  tip amplitude, PPF on:  {after * 1e6:9.2f} um  ({after / before:.3f} x)')
+    if saturated:
+        print(f'  the PPF command hit its 200 V limit in {saturated:.1%} of the samples with '
+              'PPF on: the amplifier saturates, so this is not the linear loop\'s reduction '
+              '(`shearpiezo experiment time-response` gives both)')
     return 0
 
 
 def closed_loop_amplitudes(duration_s, gain):
-    """Steady tip amplitude [m] before and after PPF is switched on at duration_s / 2, or
-    None when a stop signal ended the run early. A gain the controller refuses is a
+    """Steady tip amplitude [m] before and after PPF is switched on at duration_s / 2 and
+    the fraction of the samples with PPF on whose command saturated, or None when a stop
+    signal ended the run early. A gain the controller refuses is a
     ValueError with its reason (it was ignored before)."""
     from rclpy.parameter import Parameter
 
@@ -107,6 +112,8 @@ def closed_loop_amplitudes(duration_s, gain):
         if common.spin_nodes([*nodes, recorder], 'events') is not None:
             return None
         t, z = recorder.arrays(topics.TIP_LASER)
+        on_samples = (duration_s - half) * ppf.get_parameter('sample_rate_hz').value
+        saturated = ppf.controller.saturation_count / on_samples
     settle = min(1.0, half / 2)
     return (analysis.steady_amplitude(t, z, half - settle, half),
-            analysis.steady_amplitude(t, z, duration_s - settle, duration_s))
+            analysis.steady_amplitude(t, z, duration_s - settle, duration_s), saturated)
