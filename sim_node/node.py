@@ -39,6 +39,9 @@ DISTURBANCE_HELP = {
     'start_s': 'switch-on time [s]', 'stop_s': 'switch-off time [s] (0: never)'}
 
 
+# What sim_node publishes per sample (or every clock_decimation samples)
+SAMPLE_TOPICS = (topics.CLOCK, topics.SAMPLE_CLOCK, topics.BASE_ACCELERATION,
+                 topics.TIP_DISPLACEMENT_TRUE, topics.SENSOR_CHARGE)
 # Topics of the loop that need a publisher and a subscriber before the first sample
 LOOP_TOPICS = (topics.SAMPLE_CLOCK, topics.SENSOR_CHARGE, topics.TIP_DISPLACEMENT_TRUE,
                topics.SENSOR_VOLTAGE, topics.ACTUATOR_COMMAND, topics.ACTUATOR_APPLIED)
@@ -97,6 +100,8 @@ class SimNode(RigNode):
         self.sample_clock_pub = self.publisher(topics.SAMPLE_CLOCK)
         self.base_pub, self.tip_pub, self.charge_pub = (self.scalar_publisher(t) for t in (
             topics.BASE_ACCELERATION, topics.TIP_DISPLACEMENT_TRUE, topics.SENSOR_CHARGE))
+        self.sample_publishers = [p for p in self.publishers
+                                  if p.topic_name in {t.name for t in SAMPLE_TOPICS}]
         self.applied_sub = self.subscribe_scalar(topics.ACTUATOR_APPLIED, self._on_applied)
         if self.lockstep:
             self.steady_timer(min(v['lockstep_timeout_s'] / 4, 0.05), self._lockstep_watch)
@@ -127,12 +132,21 @@ class SimNode(RigNode):
         only once the whole chain is there.
         """
         complete = all(self.count_publishers(t.name) and self.count_subscribers(t.name)
-                       for t in LOOP_TOPICS) and all(map(self._subscribing, self.wait_for))
+                       for t in LOOP_TOPICS) and all(map(self._subscribing, self.wait_for)) \
+            and self._all_matched()
         if not complete:
             self._ready_since = None
         elif self._ready_since is None:
             self._ready_since = time.monotonic()
         return complete and time.monotonic() - self._ready_since >= self.start_delay_s
+
+    def _all_matched(self):
+        """Every subscriber discovered on the per-sample topics is matched to sim_node's
+        publisher: discovery of a node comes before the matching of its endpoints, and a
+        sample published in between is lost to that subscriber (a recorder would miss it).
+        (Every subscription QoS matches these RELIABLE, VOLATILE publishers.)"""
+        return all(p.get_subscription_count() >= self.count_subscribers(p.topic_name)
+                   for p in self.sample_publishers)
 
     def _subscribing(self, name):
         """Node ``name``'s subscriptions are discovered (a node announces all it has at

@@ -14,7 +14,8 @@ from shearpiezo_ros.param_client import ParameterClient
 PER_SAMPLE = (topics.SAMPLE_CLOCK, topics.SENSOR_CHARGE, topics.BASE_ACCELERATION,
               topics.TIP_DISPLACEMENT_TRUE, topics.SENSOR_VOLTAGE, topics.TIP_LASER,
               topics.ACTUATOR_COMMAND, topics.ACTUATOR_APPLIED)
-SINE = {'lockstep': True, 'disturbance.mode': 'sine', 'wait_for_subscribers': 'bag_recorder'}
+SINE = {'lockstep': True, 'disturbance.mode': 'sine', 'wait_for_subscribers': 'bag_recorder',
+        'start_delay_s': 2.0}  # the matching after discovery, generous on a loaded machine
 
 def start_recorder(processes, probe, output, *extra):
     recorder = processes.start('bag_recorder', '--ros-args', '-p', f'output:={output}', *extra)
