@@ -36,7 +36,11 @@ class BagPlayer(RigNode):
                      'the previous one', read_only=True)
         self.declare('parameter_nodes', '/ppf_controller', 'comma-separated nodes whose '
                      'recorded parameters lockstep playback sets live', read_only=True)
+        self.declare('start_delay_s', 1.0, 'timed playback: wait this long for discovery, '
+                     'then until every discovered subscriber is matched [s]', read_only=True,
+                     bounds=(0.0, 60.0))
         v = self.values()
+        self.start_after = time.monotonic() + v['start_delay_s']
         self.bag = open_bag(v['bag'])
         if self.bag.damage:
             self.get_logger().warn(f'{self.bag.path}: {self.bag.damage}')
@@ -72,6 +76,8 @@ class BagPlayer(RigNode):
     def _tick(self):
         now = time.monotonic()
         if self.started_at is None:
+            if now < self.start_after or not self._all_matched():
+                return  # a message sent before a subscriber is matched is lost to it
             self.started_at = now
         t0 = self.messages[0][0]
         bag_now = t0 + int((now - self.started_at) * self.rate * 1e9)
@@ -81,6 +87,10 @@ class BagPlayer(RigNode):
             self.own_clock.publish(cdr.pack_clock(max(bag_now, 0)))
         if self.index == len(self.messages):
             self._at_end()
+
+    def _all_matched(self):
+        return all(p.get_subscription_count() >= self.count_subscribers(p.topic_name)
+                   for p in self.publishers_by_topic.values())
 
     def _send(self, message):
         _, name, data = message

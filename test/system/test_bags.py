@@ -42,7 +42,7 @@ def record_run(processes, probe, output, duration_s, during=None, recorder_args=
 def change_gain_mid_run(probe):
     def during(procs):
         wait_until(lambda: probe.count_publishers(topics.CLOCK.name) > 0, 30)
-        time.sleep(1.0)  # well into the run
+        time.sleep(SINE['start_delay_s'] + 1.0)  # after the start delay, well into the run
         for attempt in range(3):  # a request sent before its reply path matched is lost
             try:
                 with ParameterClient('ppf_controller', node=probe, timeout_s=10.0) as client:

@@ -7,8 +7,7 @@ from harness.graph import RIG_NODES, ros_args, start_graph
 from harness.probe import Recording
 from harness.processes import wait_until
 from shearpiezo_ros import paths, topics
-from rcl_interfaces.srv import SetParameters
-from rclpy.parameter import Parameter
+from shearpiezo_ros.param_client import ParameterClient
 from std_srvs.srv import Trigger
 
 SIM = {'lockstep': True, 'lockstep_timeout_s': 0.005, 'disturbance.mode': 'sine',
@@ -194,17 +193,11 @@ def test_killing_the_driver_leaves_0_v_on_the_beam_within_the_daq_watchdog(
 def test_a_rejected_voltage_limit_names_the_ros_parameter(processes, probe_node):
     """The reason `ros2 param set` shows names the parameter, not the core's field."""
     processes.start('actuator_driver')
-    client = probe_node.create_client(SetParameters, '/actuator_driver/set_parameters')
-    assert client.wait_for_service(timeout_sec=30)
-    request = SetParameters.Request(
-        parameters=[Parameter('voltage_limit_v', value=0.0).to_parameter_msg()])
-    future = client.call_async(request)
-    wait_until(future.done, 30, what='set_parameters answered')
-    probe_node.destroy_client(client)
-    result = future.result().results[0]
-    assert not result.successful
-    assert 'voltage_limit_v' in result.reason and 'user_limit_v' not in result.reason, \
-        result.reason
+    # the client resends a request whose reply was lost to a just-discovered client
+    with ParameterClient('actuator_driver', timeout_s=30.0, node=probe_node) as client:
+        successful, reason = client.set('voltage_limit_v', 0.0)
+    assert not successful
+    assert 'voltage_limit_v' in reason and 'user_limit_v' not in reason, reason
 
 
 def test_a_real_time_run_that_misses_deadlines_says_so_once(processes, probe_node):

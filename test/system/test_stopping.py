@@ -217,12 +217,16 @@ def test_a_stop_during_start_up_is_one_line_and_stops_every_node(tool, sig, igno
 
 
 def test_a_node_started_with_sigint_ignored_still_stops_on_sigint(tool, processes, probe_node):
-    proc = subprocess.Popen([os.path.join(os.path.dirname(sys.executable), 'ppf_controller')],
+    # A name of its own: a ppf_controller of an earlier test may linger in the probe's
+    # graph (until its lease ends), and a SIGINT sent before this one is up would be lost.
+    name = f'ppf_controller_sigint_ignored_{os.getpid()}'
+    proc = subprocess.Popen([os.path.join(os.path.dirname(sys.executable), 'ppf_controller'),
+                             '--ros-args', '-r', f'__node:={name}'],
                             stderr=subprocess.PIPE, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     try:
-        wait_until(lambda: 'ppf_controller' in probe_node.get_node_names(), START_TIMEOUT_S,
-                   what='ppf_controller on the graph')
+        wait_until(lambda: name in probe_node.get_node_names(), START_TIMEOUT_S,
+                   what=f'{name} on the graph')
         time.sleep(0.5)  # spinning by now
         proc.send_signal(signal.SIGINT)
         assert proc.wait(STOP_BOUND_S) == 0
