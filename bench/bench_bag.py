@@ -31,37 +31,15 @@ SCALAR_TOPICS = ('/beam/sensor_charge', '/beam/base_acceleration', '/beam/tip_di
                  '/actuator/applied_voltage')
 
 
-def parameter_event(stamp_ns, values, initial):
-    from shearpiezo_ros.bag.store import TYPESTORE
-    t = TYPESTORE.types
-    kinds = {bool: (1, 'bool_value'), float: (3, 'double_value')}
-    params = []
-    for name, value in values.items():
-        kind, field = kinds[type(value)]
-        fields = dict(type=kind, bool_value=False, integer_value=0, double_value=0.0,
-                      string_value='', byte_array_value=np.array([], np.uint8),
-                      bool_array_value=np.array([], bool),
-                      integer_array_value=np.array([], np.int64),
-                      double_array_value=np.array([], np.float64), string_array_value=[])
-        fields[field] = value
-        params.append(t['rcl_interfaces/msg/Parameter'](
-            name=name, value=t['rcl_interfaces/msg/ParameterValue'](**fields)))
-    sec, nanosec = divmod(stamp_ns, 1_000_000_000)
-    event = t['rcl_interfaces/msg/ParameterEvent'](
-        stamp=t['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec),
-        node='/ppf_controller', new_parameters=params if initial else [],
-        changed_parameters=[] if initial else params, deleted_parameters=[])
-    return TYPESTORE.serialize_cdr(event, 'rcl_interfaces/msg/ParameterEvent')
-
-
 def write_run(path, storage, seconds=60.0):
     """A bag as the recorder writes a run: every per-sample topic, /clock every 10."""
     from shearpiezo_ros import cdr
-    from shearpiezo_ros.bag.replay import ControllerModel
+    from shearpiezo_ros.bag.store import parameter_event
+    from shearpiezo_ros.ppf import SwitchedPPF
     from shearpiezo_ros.bag.store import BagWriter
     n = int(seconds * RATE_HZ)
     v_s = np.sin(np.arange(n) * 2 * np.pi * 29.5 / RATE_HZ) * 0.04
-    commands = ControllerModel(INITIAL).block(v_s)
+    commands = SwitchedPPF(INITIAL).block(v_s)
     with BagWriter(path, storage) as writer:
         clock = writer.add_topic('/clock', 'rosgraph_msgs/msg/Clock')
         sample_clock = writer.add_topic('/daq/sample_clock', 'rosgraph_msgs/msg/Clock')
@@ -112,8 +90,8 @@ def offline_replay(directory):
 
 
 def controller_block(v_s):
-    from shearpiezo_ros.bag.replay import ControllerModel
-    return ControllerModel(INITIAL).block(v_s)
+    from shearpiezo_ros.ppf import SwitchedPPF
+    return SwitchedPPF(INITIAL).block(v_s)
 
 
 def _all(path):

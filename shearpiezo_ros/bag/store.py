@@ -6,6 +6,8 @@ recorder copies bytes and never builds a Python message.
 import pathlib
 import shutil
 
+import numpy as np
+
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, get_typestore
 
@@ -99,3 +101,29 @@ class BagWriter:
     def __exit__(self, *exc):
         self.close()
         return False
+
+
+def parameter_event(stamp_ns, values, initial, node='/ppf_controller'):
+    """A serialized rcl_interfaces/msg/ParameterEvent of ``node`` at ``stamp_ns`` [ns]:
+    ``values`` ({name: bool, int, float or str}) as new parameters (``initial``) or as
+    changed ones, the form /rig/parameter_log carries (for synthetic bags and benches)."""
+    t = TYPESTORE.types
+    kinds = {bool: (1, 'bool_value'), int: (2, 'integer_value'), float: (3, 'double_value'),
+             str: (4, 'string_value')}
+    params = []
+    for name, value in values.items():
+        kind, field = kinds[type(value)]
+        fields = dict(type=kind, bool_value=False, integer_value=0, double_value=0.0,
+                      string_value='', byte_array_value=np.array([], np.uint8),
+                      bool_array_value=np.array([], bool),
+                      integer_array_value=np.array([], np.int64),
+                      double_array_value=np.array([], np.float64), string_array_value=[])
+        fields[field] = value
+        params.append(t['rcl_interfaces/msg/Parameter'](
+            name=name, value=t['rcl_interfaces/msg/ParameterValue'](**fields)))
+    sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+    event = t['rcl_interfaces/msg/ParameterEvent'](
+        stamp=t['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec), node=node,
+        new_parameters=params if initial else [], changed_parameters=[] if initial else params,
+        deleted_parameters=[])
+    return TYPESTORE.serialize_cdr(event, 'rcl_interfaces/msg/ParameterEvent')

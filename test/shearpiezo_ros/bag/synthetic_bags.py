@@ -5,7 +5,7 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, \
 
 from shearpiezo_ros import cdr
 from shearpiezo_ros.bag import ACTUATOR_COMMAND, PARAMETER_LOG, SAMPLE_CLOCK, SENSOR_VOLTAGE
-from shearpiezo_ros.bag.store import TYPESTORE, BagWriter
+from shearpiezo_ros.bag.store import BagWriter, parameter_event
 from shearpiezo_ros.ppf import PPFController, PPFParameters
 
 PERIOD_NS = 500_000
@@ -14,29 +14,6 @@ INITIAL = {'enabled': True, 'gain': 0.3, 'damping': 0.3, 'frequency_hz': 29.5, '
 NEVER = QosTime(0x7FFFFFFF, 0xFFFFFFFF)
 CONTROL_QOS = Qos(QosHistory.KEEP_LAST, 100, QosReliability.RELIABLE, QosDurability.VOLATILE,
                   NEVER, NEVER, QosLiveliness.AUTOMATIC, NEVER, False)
-
-
-def parameter_event(stamp_ns, values, initial):
-    """A serialized rcl_interfaces/msg/ParameterEvent of /ppf_controller."""
-    t = TYPESTORE.types
-    kinds = {bool: (1, 'bool_value'), int: (2, 'integer_value'), float: (3, 'double_value'),
-             str: (4, 'string_value')}
-    params = []
-    for name, value in values.items():
-        kind, field = kinds[type(value)]
-        fields = dict(type=kind, bool_value=False, integer_value=0, double_value=0.0,
-                      string_value='', byte_array_value=np.array([], np.uint8),
-                      bool_array_value=np.array([], bool), integer_array_value=np.array([], np.int64),
-                      double_array_value=np.array([], np.float64), string_array_value=[])
-        fields[field] = value
-        params.append(t['rcl_interfaces/msg/Parameter'](
-            name=name, value=t['rcl_interfaces/msg/ParameterValue'](**fields)))
-    sec, nanosec = divmod(stamp_ns, 1_000_000_000)
-    event = t['rcl_interfaces/msg/ParameterEvent'](
-        stamp=t['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec), node='/ppf_controller',
-        new_parameters=params if initial else [], changed_parameters=[] if initial else params,
-        deleted_parameters=[])
-    return TYPESTORE.serialize_cdr(event, 'rcl_interfaces/msg/ParameterEvent')
 
 
 def simulate(n, changes, seed=0):
