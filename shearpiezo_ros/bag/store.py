@@ -7,7 +7,6 @@ import pathlib
 import shutil
 
 import numpy as np
-
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, get_typestore
 
