@@ -13,7 +13,6 @@ import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from rclpy.node import NodeNameNonExistentError
 
 from shearpiezo_ros import cdr, model_defaults, topics
 from shearpiezo_ros.analysis import LatencyHistogram
@@ -68,9 +67,7 @@ class SimNode(RigNode):
                      bounds=(1, 10_000_000))
         self.declare('duration_s', 0.0, 'simulated seconds to run, then exit (0: forever)',
                      bounds=(0.0, 1e9))
-        self.declare('wait_for_subscribers', '', 'comma-separated node names (a bag recorder) '
-                     'whose subscriptions must be discovered before the first sample',
-                     read_only=True)
+        self.wait_for = self.declare_wait_for_subscribers('the first sample')
         self.declare('damping.zeta1', 0.0, 'modal damping ratio of mode 1 (0: the model '
                      'file\'s); the model is re-discretised with it at start', read_only=True,
                      bounds=(0.0, 0.99))
@@ -84,8 +81,6 @@ class SimNode(RigNode):
         self.lockstep = v['lockstep']
         self.clock_decimation = v['clock_decimation']
         self.daq = DaqOutputWatchdog(v['daq_watchdog_periods'])
-        self.wait_for = [n.strip().lstrip('/') for n in v['wait_for_subscribers'].split(',')
-                         if n.strip()]
         self.apply(v)
         self._miss_reported = False
         self.answered = False
@@ -132,29 +127,13 @@ class SimNode(RigNode):
         only once the whole chain is there.
         """
         complete = all(self.count_publishers(t.name) and self.count_subscribers(t.name)
-                       for t in LOOP_TOPICS) and all(map(self._subscribing, self.wait_for)) \
-            and self._all_matched()
+                       for t in LOOP_TOPICS) and \
+            self.subscribers_ready(self.sample_publishers, self.wait_for)
         if not complete:
             self._ready_since = None
         elif self._ready_since is None:
             self._ready_since = time.monotonic()
         return complete and time.monotonic() - self._ready_since >= self.start_delay_s
-
-    def _all_matched(self):
-        """Every subscriber discovered on the per-sample topics is matched to sim_node's
-        publisher: discovery of a node comes before the matching of its endpoints, and a
-        sample published in between is lost to that subscriber (a recorder would miss it).
-        (Every subscription QoS matches these RELIABLE, VOLATILE publishers.)"""
-        return all(p.get_subscription_count() >= self.count_subscribers(p.topic_name)
-                   for p in self.sample_publishers)
-
-    def _subscribing(self, name):
-        """Node ``name``'s subscriptions are discovered (a node announces all it has at
-        once; ``start_delay_s`` then covers the matching)."""
-        try:
-            return bool(self.get_subscriber_names_and_types_by_node(name, '/'))
-        except NodeNameNonExistentError:
-            return False
 
     def _publish_sample(self):
         """The loop's inputs at t_k: the scan tick, then the sensor charge."""

@@ -60,6 +60,8 @@ def register(subparsers):
     play.add_argument('--topics', nargs='+', help='default: every topic of the bag')
     play.add_argument('--lockstep', action='store_true', help='send each /sensor/voltage '
                       'sample when the live controller has answered the previous one')
+    play.add_argument('--wait-for', nargs='+', default=(), metavar='NODE',
+                      help='start once these nodes (a bag recorder) have subscribed')
     play.set_defaults(func=run_play)
 
 
@@ -68,20 +70,21 @@ def run_record(args):
     overrides = {'output': args.output, 'storage': args.storage,
                  'metadata_version': args.metadata_version, 'duration_s': args.duration,
                  'topics': ','.join(args.topics), 'overwrite': args.overwrite}
-    return _run_node(bag_recorder, 'bag_recorder', overrides)
+    return _run_node(bag_recorder, 'bag_recorder', 'record', overrides)
 
 
 def run_play(args):
     from shearpiezo_ros.nodes import bag_player
     overrides = {'bag': args.bag, 'rate': args.rate, 'loop': args.loop,
-                 'topics': ','.join(args.topics or ()), 'lockstep': args.lockstep}
-    return _run_node(bag_player, 'bag_player', overrides)
+                 'topics': ','.join(args.topics or ()), 'lockstep': args.lockstep,
+                 'wait_for_subscribers': ','.join(args.wait_for)}
+    return _run_node(bag_player, 'bag_player', 'play', overrides)
 
 
-def _run_node(module, name, overrides):
+def _run_node(module, name, verb, overrides):
     path = params_files.write_overrides({name: overrides})
     try:
-        module.main(['--ros-args', '--params-file', path])
+        module.main([f'shearpiezo bag {verb}', '--ros-args', '--params-file', path])
     finally:
         os.unlink(path)
     return 0

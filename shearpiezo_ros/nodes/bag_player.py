@@ -39,6 +39,7 @@ class BagPlayer(RigNode):
         self.declare('start_delay_s', 1.0, 'timed playback: wait this long for discovery, '
                      'then until every discovered subscriber is matched [s]', read_only=True,
                      bounds=(0.0, 60.0))
+        self.wait_for = self.declare_wait_for_subscribers('playback starts')
         v = self.values()
         self.start_after = time.monotonic() + v['start_delay_s']
         self.bag = open_bag(v['bag'])
@@ -76,7 +77,8 @@ class BagPlayer(RigNode):
     def _tick(self):
         now = time.monotonic()
         if self.started_at is None:
-            if now < self.start_after or not self._all_matched():
+            if now < self.start_after or not self.subscribers_ready(
+                    self.publishers_by_topic.values(), self.wait_for):
                 return  # a message sent before a subscriber is matched is lost to it
             self.started_at = now
         t0 = self.messages[0][0]
@@ -87,10 +89,6 @@ class BagPlayer(RigNode):
             self.own_clock.publish(cdr.pack_clock(max(bag_now, 0)))
         if self.index == len(self.messages):
             self._at_end()
-
-    def _all_matched(self):
-        return all(p.get_subscription_count() >= self.count_subscribers(p.topic_name)
-                   for p in self.publishers_by_topic.values())
 
     def _send(self, message):
         _, name, data = message
@@ -110,7 +108,8 @@ class BagPlayer(RigNode):
         """Wait until the controller listens and the initial parameters are set."""
         if self.waiting_for is None and not self.setting and self.index == 0 and \
                 self.count_subscribers(playback.LOCKSTEP_INPUT) and \
-                self.count_publishers(topics.ACTUATOR_COMMAND.name):
+                self.count_publishers(topics.ACTUATOR_COMMAND.name) and \
+                self.subscribers_ready(self.publishers_by_topic.values(), self.wait_for):
             self.waiting_for = -1
             self._next_sample()
 

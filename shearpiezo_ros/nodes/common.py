@@ -17,7 +17,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-from rclpy.node import Node
+from rclpy.node import Node, NodeNameNonExistentError
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
@@ -150,6 +150,31 @@ class RigNode(Node):
         """``callback(stamp_ns)`` per Clock message, decoded straight from the bytes."""
         return self.create_subscription(topic.type, topic.name, topics.clock_callback(callback),
                                         topic.qos, raw=True)
+
+    def declare_wait_for_subscribers(self, what):
+        """The ``wait_for_subscribers`` parameter: node names (a bag recorder) whose
+        subscriptions must be discovered before ``what``; returns the names."""
+        self.declare('wait_for_subscribers', '', 'comma-separated node names (a bag recorder) '
+                     f'whose subscriptions must be discovered before {what}', read_only=True)
+        text = self.get_parameter('wait_for_subscribers').value
+        return [n.strip().lstrip('/') for n in text.split(',') if n.strip()]
+
+    def subscribers_ready(self, publishers, node_names):
+        """Each of ``node_names`` has announced its subscriptions, and every subscriber
+        discovered on ``publishers``' topics is matched to them: discovery of a node comes
+        before the matching of its endpoints, and a message published in between is lost
+        to that subscriber (a recorder would miss it). Every subscription QoS of the graph
+        matches its RELIABLE, VOLATILE publishers, so the counts compare like with like."""
+        return all(map(self._subscribing, node_names)) and all(
+            p.get_subscription_count() >= self.count_subscribers(p.topic_name)
+            for p in publishers)
+
+    def _subscribing(self, name):
+        """A node announces all its subscriptions at once."""
+        try:
+            return bool(self.get_subscriber_names_and_types_by_node(name, '/'))
+        except NodeNameNonExistentError:
+            return False
 
     def steady_timer(self, period_s, callback):
         """A timer on the steady wall clock, independent of sim time."""

@@ -110,6 +110,8 @@ COMMANDS = {
             files=('run.npz',)),
     f'shearpiezo bag plot {BAG} -o run.png': Run(
         f'shearpiezo bag plot {BAG} -o no_such_dir/run.png', files=('run.png',)),
+    f'shearpiezo bag play {BAG} --rate 4 --topics /sensor/voltage /laser/tip_displacement':
+        Run(f'shearpiezo bag play {BAG} --topics /no/such/topic'),
     'shearpiezo bag record -o runs/today --duration 2': WithGraph(
         f'shearpiezo bag record -o {BAG} --duration 2'),
     'shearpiezo bag record -o runs/h --storage sqlite3 --metadata-version 8 --duration 1 '

@@ -39,16 +39,15 @@ def test_a_live_controller_fed_the_bag_in_lockstep_sends_the_recorded_commands(
 
 
 def test_timed_playback_republishes_every_message_with_its_timing_and_a_clock(
-        processes, probe_node, tmp_path):
+        processes, tmp_path):
+    """``shearpiezo bag play --wait-for bag_recorder``, as the README shows it, into a
+    recorder started beside it: the player waits for the recorder, whenever it is found."""
     recorder = processes.start('bag_recorder', '--ros-args', '-p', f'output:={tmp_path / "re"}',
                                '-p', 'topics:=/sensor/voltage,/laser/tip_displacement,/clock')
-    wait_until(lambda: probe_node.count_subscribers(topics.CLOCK.name) > 0, 20,
-               what='the recorder')
-    time.sleep(0.5)
     started = time.monotonic()
-    player = processes.start('bag_player', '--ros-args', '-p', f'bag:={SHIPPED}',
-                             '-p', 'rate:=1.0', '-p',
-                             'topics:=/sensor/voltage,/laser/tip_displacement')
+    player = processes.start('shearpiezo', 'bag', 'play', str(SHIPPED), '--wait-for',
+                             'bag_recorder', '--topics', '/sensor/voltage',
+                             '/laser/tip_displacement')
     player.wait(timeout=60)
     took_s = time.monotonic() - started
     assert player.returncode == 0, processes.log(player)
@@ -60,3 +59,10 @@ def test_timed_playback_republishes_every_message_with_its_timing_and_a_clock(
     clock = replayed.log_times()[topics.CLOCK.name]
     assert len(clock) > 100 and clock.max() >= 1.4e9  # the bag's time, ~1.5 s of it
     assert took_s > 1.4  # at the bag's own pace, not as fast as possible
+
+
+def test_bag_play_of_a_missing_bag_is_one_line_and_a_non_zero_exit(processes, tmp_path):
+    player = processes.start('shearpiezo', 'bag', 'play', str(tmp_path / 'nothing'))
+    player.wait(timeout=60)
+    lines = processes.log(player).strip().splitlines()
+    assert player.returncode != 0 and len(lines) == 1 and 'nothing' in lines[0], lines
