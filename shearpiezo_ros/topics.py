@@ -20,12 +20,16 @@ from std_srvs.srv import Trigger
 from shearpiezo_ros import cdr
 
 # The control path is lossless: lockstep waits for every answer, and a lost sample would be
-# a deadline miss. Depth 100 rides out a 50 ms stall at 2 kHz without dropping.
-CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+# a deadline miss. A reliable KEEP_LAST writer drops what a slow reader has not acknowledged
+# once its history is full, and the laser and the base acceleration are not paced by the
+# loop: depth 2000 rides out a 1 s stall of a recorder at 2 kHz (depth 100 lost laser
+# samples to a recorder on Kilted).
+CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
-# rclpy's time sources subscribe /clock BEST_EFFORT depth 1; a RELIABLE publisher serves them.
-CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+# rclpy's time sources subscribe /clock BEST_EFFORT depth 1; a RELIABLE publisher serves them,
+# and its depth keeps every /clock for a recorder that lags (depth 1 lost 5 % of them).
+CLOCK_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 STATUS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 # Kept for late joiners (a recorder gets every node's start values and every change).
 PARAMETER_LOG_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
@@ -93,6 +97,9 @@ ARM = Service('/actuator_driver/arm', Trigger, 'arm the driver; clears a latched
 DISARM = Service('/actuator_driver/disarm', Trigger, 'ramp to 0 V and refuse commands')
 EMERGENCY_STOP = Service('/actuator_driver/emergency_stop', Trigger,
                          'ramp to 0 V at the slew limit and latch until re-armed')
+# Relative to the recorder's node name: /bag_recorder/matched for the default name.
+RECORDER_MATCHED = Service('~/matched', Trigger, "a recorder's answer to 'may the run start?': "
+                           'message is JSON {topic: publishers its subscription is matched to}')
 ALL_SERVICES = (ARM, DISARM, EMERGENCY_STOP)
 
 

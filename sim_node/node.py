@@ -67,7 +67,7 @@ class SimNode(RigNode):
                      bounds=(1, 10_000_000))
         self.declare('duration_s', 0.0, 'simulated seconds to run, then exit (0: forever)',
                      bounds=(0.0, 1e9))
-        self.wait_for = self.declare_wait_for_subscribers('the first sample')
+        self.declare_wait_for_subscribers('the first sample')
         self.declare('damping.zeta1', 0.0, 'modal damping ratio of mode 1 (0: the model '
                      'file\'s); the model is re-discretised with it at start', read_only=True,
                      bounds=(0.0, 0.99))
@@ -120,15 +120,15 @@ class SimNode(RigNode):
 
     # -- stepping --------------------------------------------------------------------
     def _graph_ready(self):
-        """Every link of the loop discovered (and the ``wait_for_subscribers`` nodes'
-        subscriptions), then ``start_delay_s`` for the matching.
+        """Every link of the loop discovered (and the ``wait_for_subscribers`` recorders
+        matched to every publisher), then ``start_delay_s`` for the matching.
 
         A sample lost to a late match would be a deadline miss, so lockstep runs start
         only once the whole chain is there.
         """
         complete = all(self.count_publishers(t.name) and self.count_subscribers(t.name)
                        for t in LOOP_TOPICS) and \
-            self.subscribers_ready(self.sample_publishers, self.wait_for)
+            self.subscribers_ready(self.sample_publishers)
         if not complete:
             self._ready_since = None
         elif self._ready_since is None:

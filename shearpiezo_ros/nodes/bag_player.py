@@ -39,7 +39,7 @@ class BagPlayer(RigNode):
         self.declare('start_delay_s', 1.0, 'timed playback: wait this long for discovery, '
                      'then until every discovered subscriber is matched [s]', read_only=True,
                      bounds=(0.0, 60.0))
-        self.wait_for = self.declare_wait_for_subscribers('playback starts')
+        self.declare_wait_for_subscribers('playback starts')
         v = self.values()
         self.start_after = time.monotonic() + v['start_delay_s']
         self.bag = open_bag(v['bag'])
@@ -77,8 +77,8 @@ class BagPlayer(RigNode):
     def _tick(self):
         now = time.monotonic()
         if self.started_at is None:
-            if now < self.start_after or not self.subscribers_ready(
-                    self.publishers_by_topic.values(), self.wait_for):
+            if now < self.start_after or \
+                    not self.subscribers_ready(self.publishers_by_topic.values()):
                 return  # a message sent before a subscriber is matched is lost to it
             self.started_at = now
         t0 = self.messages[0][0]
@@ -109,7 +109,7 @@ class BagPlayer(RigNode):
         if self.waiting_for is None and not self.setting and self.index == 0 and \
                 self.count_subscribers(playback.LOCKSTEP_INPUT) and \
                 self.count_publishers(topics.ACTUATOR_COMMAND.name) and \
-                self.subscribers_ready(self.publishers_by_topic.values(), self.wait_for):
+                self.subscribers_ready(self.publishers_by_topic.values()):
             self.waiting_for = -1
             self._next_sample()
 

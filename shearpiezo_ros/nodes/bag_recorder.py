@@ -6,6 +6,7 @@ into Python messages. Log times are sample times: the stamp of each control-path
 bag's timeline is the simulation's (or the DAQ's) in lockstep and in real time alike.
 SIGINT or SIGTERM (or ``duration_s`` of bag time) closes a complete bag.
 """
+import json
 import struct
 import sys
 import time
@@ -50,6 +51,8 @@ class BagRecorder(RigNode):
         self.first_ns = None
         self.latest_ns = 0
         self._subscriptions = [self._record(topic) for topic in chosen]
+        self.create_service(topics.RECORDER_MATCHED.type, topics.RECORDER_MATCHED.name,
+                            self._matched)
         self.get_logger().info(f'recording {len(chosen)} topics to {self.writer.path}')
 
     def _record(self, topic):
@@ -67,6 +70,14 @@ class BagRecorder(RigNode):
                 write(connection, self.latest_ns, data)
         return self.create_subscription(topic.type, topic.name, receive, _deep(topic.qos),
                                         raw=True)
+
+    def _matched(self, _request, response):
+        """The publishers each subscription is matched to (a run's source compares them
+        with the publishers it sees before its first sample)."""
+        response.success = True
+        response.message = json.dumps({s.topic_name: s.get_publisher_count()
+                                       for s in self._subscriptions})
+        return response
 
     def _advance(self, t_ns):
         self.latest_ns = t_ns

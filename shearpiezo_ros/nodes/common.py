@@ -17,18 +17,21 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-from rclpy.node import Node, NodeNameNonExistentError
+from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from shearpiezo_ros import params_files, signals, topics
 from shearpiezo_ros.nodes.parameter_log import ParameterLog
+from shearpiezo_ros.nodes.start_condition import NamedSubscribers
 from shearpiezo_ros.param_values import TYPE_NAMES
 
 STEADY = ClockType.STEADY_TIME
 SWITCH_INTERVAL_S = 2e-4  # GIL hand-over request interval while the graph spins
-FINISH_ACK_WAIT_S = 1.0  # after a finished run: recorders get its last samples
+# After a finished run: a recorder gets its last samples, even seconds behind on a loaded
+# machine (measured on Kilted: 450 samples of 1000 still unread when sim_node ended).
+FINISH_ACK_WAIT_S = 10.0
 STOP_ACK_WAIT_S = 0.2  # after a stop signal: the whole graph stops within 2 s
 
 
@@ -152,29 +155,24 @@ class RigNode(Node):
                                         topic.qos, raw=True)
 
     def declare_wait_for_subscribers(self, what):
-        """The ``wait_for_subscribers`` parameter: node names (a bag recorder) whose
-        subscriptions must be discovered before ``what``; returns the names."""
+        """The ``wait_for_subscribers`` parameter: node names (bag recorders) that must be
+        able to receive everything from ``what`` on (see :mod:`.start_condition`)."""
         self.declare('wait_for_subscribers', '', 'comma-separated node names (a bag recorder) '
-                     f'whose subscriptions must be discovered before {what}', read_only=True)
+                     f'that must be matched to every publisher of its topics before {what}',
+                     read_only=True)
         text = self.get_parameter('wait_for_subscribers').value
-        return [n.strip().lstrip('/') for n in text.split(',') if n.strip()]
+        self._named_subscribers = NamedSubscribers(
+            self, [n.strip().lstrip('/') for n in text.split(',') if n.strip()])
 
-    def subscribers_ready(self, publishers, node_names):
-        """Each of ``node_names`` has announced its subscriptions, and every subscriber
-        discovered on ``publishers``' topics is matched to them: discovery of a node comes
-        before the matching of its endpoints, and a message published in between is lost
-        to that subscriber (a recorder would miss it). Every subscription QoS of the graph
-        matches its RELIABLE, VOLATILE publishers, so the counts compare like with like."""
-        return all(map(self._subscribing, node_names)) and all(
+    def subscribers_ready(self, publishers):
+        """The ``wait_for_subscribers`` nodes are ready, and every subscriber discovered on
+        ``publishers``' topics is matched to them: discovery of a node comes before the
+        matching of its endpoints, and a message published in between is lost to that
+        subscriber. Every subscription QoS of the graph matches its RELIABLE, VOLATILE
+        publishers, so the counts compare like with like."""
+        return self._named_subscribers.ready() and all(
             p.get_subscription_count() >= self.count_subscribers(p.topic_name)
             for p in publishers)
-
-    def _subscribing(self, name):
-        """A node announces all its subscriptions at once."""
-        try:
-            return bool(self.get_subscriber_names_and_types_by_node(name, '/'))
-        except NodeNameNonExistentError:
-            return False
 
     def steady_timer(self, period_s, callback):
         """A timer on the steady wall clock, independent of sim time."""

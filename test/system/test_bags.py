@@ -1,5 +1,6 @@
 """Recording the five-process graph into a bag: every sample, the parameters, and a
 bag-exact offline replay of the controller."""
+import json
 import signal
 import time
 
@@ -41,8 +42,12 @@ def record_run(processes, probe, output, duration_s, during=None, recorder_args=
 
 def change_gain_mid_run(probe):
     def during(procs):
-        wait_until(lambda: probe.count_publishers(topics.CLOCK.name) > 0, 30)
-        time.sleep(SINE['start_delay_s'] + 1.0)  # after the start delay, well into the run
+        clock = []  # the run's /clock: the change goes in once it is 0.5 s into the run
+        sub = probe.create_subscription(topics.CLOCK.type, topics.CLOCK.name,
+                                        lambda m: clock.append(topics.time_ns(m.clock)),
+                                        topics.CLOCK.qos)
+        wait_until(lambda: clock and clock[-1] >= 500_000_000, 120, what='0.5 s of the run')
+        probe.destroy_subscription(sub)
         for attempt in range(3):  # a request sent before its reply path matched is lost
             try:
                 with ParameterClient('ppf_controller', node=probe, timeout_s=10.0) as client:
@@ -92,3 +97,24 @@ def test_sim_node_waits_for_the_named_recorder_then_the_bag_starts_at_the_first_
     stamps = open_bag(tmp_path / 'late').log_times()
     for topic in PER_SAMPLE:
         assert stamps[topic.name].tolist() == [k * 500_000 for k in range(1000)], topic.name
+
+
+def test_the_recorder_says_how_many_publishers_each_subscription_is_matched_to(
+        processes, probe_node, tmp_path):
+    """What sim_node's start condition asks: 0 before a publisher exists, 1 after."""
+    from std_srvs.srv import Trigger
+    recorder = start_recorder(processes, probe_node, tmp_path / 'm', '-p',
+                              f'topics:={topics.ACTUATOR_APPLIED.name}')
+    client = probe_node.create_client(Trigger, '/bag_recorder/matched')
+    assert client.wait_for_service(timeout_sec=30)
+
+    def matched():
+        future = client.call_async(Trigger.Request())
+        wait_until(future.done, 10, what='the answer')
+        return json.loads(future.result().message)
+    assert matched() == {topics.ACTUATOR_APPLIED.name: 0}
+    probe_node.create_publisher(topics.ACTUATOR_APPLIED.type, topics.ACTUATOR_APPLIED.name,
+                                topics.ACTUATOR_APPLIED.qos)
+    wait_until(lambda: matched() == {topics.ACTUATOR_APPLIED.name: 1}, 30,
+               what='the probe matched')
+    processes.stop(recorder)

@@ -22,9 +22,8 @@ def test_a_live_controller_fed_the_bag_in_lockstep_sends_the_recorded_commands(
     wait_until(lambda: probe_node.count_publishers(topics.ACTUATOR_COMMAND.name) > 0 and
                probe_node.count_subscribers(topics.ACTUATOR_COMMAND.name) > 0, 20,
                what='the controller and the recorder')
-    time.sleep(0.5)  # the recorder's match
     player = processes.start('bag_player', '--ros-args', '-p', f'bag:={SHIPPED}',
-                             '-p', 'lockstep:=true')
+                             '-p', 'lockstep:=true', '-p', 'wait_for_subscribers:=bag_recorder')
     player.wait(timeout=120)
     assert player.returncode == 0, processes.log(player)
     processes.stop(recorder)

@@ -1,0 +1,66 @@
+"""When a source of messages (sim_node, bag_player) may send its first one: once the nodes
+named in its ``wait_for_subscribers`` (bag recorders) cannot miss it.
+
+Discovery is pairwise: that the source sees a recorder says nothing of whether the
+controller's or the driver's publishers are matched to it yet (on a loaded machine that has
+lagged by seconds). So a recorder answers on its ``~/matched`` service how many publishers
+each of its subscriptions is matched to, and it is ready when every count reaches the
+publishers the source itself sees on that topic: the source's view of the graph is the
+complete one once its loop is up. A named node without that service counts as ready once
+its subscriptions are discovered.
+"""
+import json
+
+from rclpy.node import NodeNameNonExistentError
+
+from shearpiezo_ros import topics
+
+MATCHED = topics.RECORDER_MATCHED
+
+
+class NamedSubscribers:
+    """Readiness of ``names`` as seen from ``node``; poll :meth:`ready` from a timer."""
+
+    def __init__(self, node, names):
+        self.node = node
+        self.suffix = MATCHED.name.removeprefix('~')
+        self.clients = {n: node.create_client(MATCHED.type, f'/{n}{self.suffix}')
+                        for n in names}
+        self.counts = {}  # name -> {topic: matched publishers}, from the latest answer
+        self.asking = set()
+
+    def ready(self):
+        return all([self._ready(name) for name in self.clients])  # asks each of them
+
+    def _ready(self, name):
+        counts = self.counts.get(name)
+        if counts is not None and all(matched >= self.node.count_publishers(topic)
+                                      for topic, matched in counts.items()):
+            return True
+        if self.clients[name].service_is_ready():
+            self._ask(name)
+            return False
+        return self._subscribing_without_service(name)
+
+    def _ask(self, name):
+        if name in self.asking:
+            return
+        self.asking.add(name)
+        future = self.clients[name].call_async(MATCHED.type.Request())
+        future.add_done_callback(lambda f: self._answered(name, f))
+
+    def _answered(self, name, future):
+        self.asking.discard(name)
+        try:
+            self.counts[name] = json.loads(future.result().message)
+        except (ValueError, AttributeError, TypeError):  # not a recorder's answer
+            self.counts.pop(name, None)
+
+    def _subscribing_without_service(self, name):
+        """A node announces all its endpoints at once."""
+        try:
+            services = self.node.get_service_names_and_types_by_node(name, '/')
+            return bool(self.node.get_subscriber_names_and_types_by_node(name, '/')) and \
+                not any(s == f'/{name}{self.suffix}' for s, _ in services)
+        except NodeNameNonExistentError:
+            return False
