@@ -76,6 +76,11 @@ PARAMETER_EVENTS = Topic('/parameter_events', ParameterEvent, qos_profile_parame
                          'rclpy parameter changes, stamped with the node clock')
 ROSOUT = Topic('/rosout', Log, QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE),
                '-', 'every node\'s log lines')
+# Experiment-only (``shearpiezo experiment``, not part of the rig graph nor of ALL_TOPICS):
+# the closed-loop experiments remap ppf_controller's command here, and their excitation
+# node adds the injected voltage to it before it goes on as ACTUATOR_COMMAND.
+EXPERIMENT_PPF_COMMAND = Topic('/experiment/ppf_command', Vector3Stamped, CONTROL_QOS, 'V',
+                               'PPF command before the experiment\'s injected voltage')
 
 ALL_TOPICS = (CLOCK, SAMPLE_CLOCK, BASE_ACCELERATION, SENSOR_CHARGE, TIP_DISPLACEMENT_TRUE,
               SENSOR_VOLTAGE, TIP_LASER, ACTUATOR_COMMAND, CONTROLLER_STATE, ACTUATOR_APPLIED,

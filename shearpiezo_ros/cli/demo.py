@@ -1,26 +1,53 @@
-"""``shearpiezo demo`` (what ``make demo`` runs): the model's headline figures, then the
-paper's time-response experiment in lockstep simulation: a 1 m/s^2 base sine at f1, PPF
-switched on half-way, and the steady tip amplitude without and with control.
+"""``shearpiezo demo`` (what ``make demo`` runs): the whole story on the composed lockstep
+graph. The model's headline figures; then at the rig's damping zeta1 = 0.11 and the paper's
+lowered 0.01: identify the plant (actuator chirp), tune PPF on the identified FRFs against
+the hand setting (g, zeta_f = 0.3, f_f = f1), and run the time response (base sine at f1,
+PPF switched on half-way; the settling once the sine stops) with both settings. Prints a
+short table and leaves the summary (JSON), the plots (PNG) and each run's bag in ``--out``.
 """
 import argparse
+import dataclasses
 import math
+import os
 import sys
+import time
 
 from shearpiezo_ros import paths
 
-MODEL_FILE = 'beam_model.npz'  # what config/sim_rig.yaml simulates
-# Each half of the run: a transient of this many time constants 1/(zeta_1 w_1) of the
-# fundamental (e^-5 < 1 % left), then a window as long in which the amplitude is measured.
+# Each half of a time-response run: a transient of this many time constants
+# 1/(zeta_1 w_1) of the fundamental (e^-5 < 1 % left), then a window as long in which the
+# amplitude is measured; at the lowest damping the demo runs (zeta1 = 0.01).
 SETTLE_TIME_CONSTANTS = 5.0
 
 
 def register(subparsers):
-    parser = subparsers.add_parser('demo', help='model figures and a closed-loop simulation')
-    parser.add_argument('--duration', type=seconds, default=4.0,
-                        help='simulated seconds (at least 4 x 5 time constants of the '
-                             'fundamental, about 1 s)')
-    parser.add_argument('--gain', type=ppf_gain, default=0.3, help='PPF gain g, 0 <= g < 1')
-    parser.set_defaults(func=run)
+    parser = subparsers.add_parser('demo', help='identify, tune and the time response, on '
+                                   'the simulated graph at both damping levels')
+    parser.add_argument('--duration', type=seconds, default=12.0,
+                        help='simulated seconds of each time-response run, PPF switched on '
+                             'half-way (default 12, the paper\'s switch at 6 s; at least 4 '
+                             'x 5 time constants of the fundamental at zeta1 = 0.01, about '
+                             '11 s)')
+    parser.add_argument('--gain', type=ppf_gain, default=0.3,
+                        help='g of the hand setting the tuner must beat (zeta_f = 0.3, '
+                             'f_f = f1), 0 <= g < 1')
+    parser.add_argument('--amplitude', type=amplitude, default=0.1,
+                        help='base sine amplitude [m/s^2] of the time response (default '
+                             '0.1, the tuner\'s design level; the paper\'s 1 saturates the '
+                             '200 V amplifier)')
+    parser.add_argument('--out', help='output directory (default out/demo/)')
+    parser.set_defaults(func=run, name='demo')
+
+
+def amplitude(text):
+    """argparse type: a base amplitude 0 < A <= 100 [m/s^2]."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number of m/s^2") from None
+    if not (math.isfinite(value) and 0 < value <= 100):
+        raise argparse.ArgumentTypeError(f'must be > 0 and <= 100 m/s^2, got {text}')
+    return value
 
 
 def seconds(text):
@@ -46,13 +73,34 @@ def ppf_gain(text):
     return value
 
 
-def minimum_duration_s(model_file=MODEL_FILE):
-    """Shortest run in which both halves settle, from the model's fundamental [s]."""
-    from shearpiezo_ros.model_defaults import model_path
-    from sim_node.model.model_file import load_reduced_model
-    model = load_reduced_model(model_path(model_file))
-    time_constant_s = 1.0 / (2 * math.pi * model.frequencies_hz[0] * model.damping_ratios[0])
+def minimum_duration_s():
+    """Shortest time-response run in which both halves settle at the lowest damping the
+    demo runs, from the model's fundamental [s]."""
+    from shearpiezo_ros.experiments import demo, model_only
+    model = model_only.load()
+    time_constant_s = 1.0 / (2 * math.pi * model.frequencies_hz[0] * min(demo.ZETAS))
     return float(4 * SETTLE_TIME_CONSTANTS * time_constant_s)
+
+
+class Stages:
+    """One progress bar per stage of the story, on stdout (stderr is for errors), ended
+    by the stage's wall time."""
+
+    def __init__(self, stream=sys.stdout):
+        self.stream, self.bar, self.started = stream, None, None
+
+    def __call__(self, label, runs):
+        from shearpiezo_ros.cli.experiment import ProgressBar
+        from shearpiezo_ros.experiments.drivers import Progress
+        self.close()
+        self.bar, self.started = ProgressBar(f'  {label:<28}', self.stream), time.monotonic()
+        return Progress(self.bar, runs)
+
+    def close(self):
+        if self.bar is not None:
+            self.stream.write(f'  {time.monotonic() - self.started:5.1f} s')
+            self.bar.close()
+            self.bar = None
 
 
 def run(args):
@@ -61,59 +109,64 @@ def run(args):
         raise ValueError(f'--duration {args.duration:g} s is too short for the response to '
                          f'settle before and after PPF is switched on; give at least '
                          f'{math.ceil(shortest * 10) / 10:g} s')
+    from shearpiezo_ros.cli.experiment import make_out_dir
+    out, created = make_out_dir(args)
     from sim_node.model import headline
     figures = headline(paths.config_path('beam_calibrated.yaml'))
     print('Reduced model of the calibrated rig (config/beam_calibrated.yaml):')
     for key, value in figures.items():
         print(f'  {key}: {value}')
-    outcome = closed_loop_amplitudes(args.duration, args.gain)
-    if outcome is None:
+    from shearpiezo_ros.experiments import demo
+    plan = demo.Plan(amplitude_m_per_s2=args.amplitude, event_s=args.duration / 2,
+                     duration_s=args.duration, hand_gain=args.gain)
+    _print_plan(plan)
+    started = time.monotonic()
+    try:
+        written = _run(plan, out)
+    except KeyboardInterrupt:
         print('shearpiezo demo: stopped before the run was over', file=sys.stderr)
         return 130
-    before, after, saturated = outcome
-    print(f'\nLockstep simulation, base sine 1 m/s^2 at f1, PPF g = {args.gain} on at '
-          f'{args.duration / 2:.1f} s:')
-    print(f'  tip amplitude, PPF off: {before * 1e6:9.2f} um')
-    print(f'  tip amplitude, PPF on:  {after * 1e6:9.2f} um  ({after / before:.3f} x)')
-    if saturated:
-        print(f'  the PPF command hit its 200 V limit in {saturated:.1%} of the samples with '
-              'PPF on: the amplifier saturates, so this is not the linear loop\'s reduction '
-              '(`shearpiezo experiment time-response` gives both)')
+    finally:
+        if created and not os.listdir(out):  # leave nothing behind a failed run
+            os.rmdir(out)
+    print(f'\nwrote {out}/: {", ".join(written)} ({time.monotonic() - started:.0f} s)')
     return 0
 
 
-def closed_loop_amplitudes(duration_s, gain):
-    """Steady tip amplitude [m] before and after PPF is switched on at duration_s / 2 and
-    the fraction of the samples with PPF on whose command saturated, or None when a stop
-    signal ended the run early. A gain the controller refuses is a
-    ValueError with its reason (it was ignored before)."""
-    from rclpy.parameter import Parameter
+def _print_plan(plan):
+    from shearpiezo_ros.experiments import demo, frf, tuner
+    f_stop = frf.sweep_stop_hz(1000.0, plan.sample_rate_hz)[0]
+    bounds = tuner.Constraints()
+    print(f'\nOn the composed lockstep graph at {plan.sample_rate_hz:g} Hz, at zeta1 = '
+          f'{demo.ZETAS[0]:g} (the rig) and {demo.ZETAS[1]:g} (the paper\'s lowered damping):')
+    print(f'  identify: actuator log chirp {plan.identify_amplitude_v:g} V, 1 to {f_stop:g} Hz '
+          f'(at most 0.4 x the sample rate; the paper swept to 1000 Hz at 10 kHz), '
+          f'{plan.identify_periods} periods of {plan.identify_period_s:g} s, then a base chirp')
+    print(f'  tune on the identified FRFs against the hand setting g = {plan.hand_gain:g}, '
+          f'zeta_f = 0.3, f_f = f1: no more rise at 15 Hz than it, at most '
+          f'{bounds.voltage_limit_v:g} V at {bounds.disturbance_m_per_s2:g} m/s^2, a gain '
+          f'margin of {bounds.min_gain_margin_db:g} dB')
+    print(f'  time response: base sine {plan.amplitude_m_per_s2:g} m/s^2 at f1 for '
+          f'{plan.duration_s:g} s, PPF on at {plan.event_s:g} s; the settling after the sine '
+          f'stops at {plan.event_s:g} s, with and without PPF')
+    sys.stdout.flush()
 
-    from shearpiezo_ros import analysis, topics
-    from shearpiezo_ros.nodes import common, graph_nodes
-    from shearpiezo_ros.nodes.recorder import ScalarRecorder
 
-    overrides = {'lockstep': True, 'duration_s': duration_s, 'disturbance.mode': 'sine',
-                 'disturbance.amplitude_m_per_s2': 1.0}
-    with graph_nodes.composed(paths.config_path('sim_rig.yaml'), overrides) as nodes:
-        ppf = nodes[1]
-        result = ppf.set_parameters([Parameter('gain', value=float(gain))])[0]
-        if not result.successful:
-            raise ValueError(f'--gain {gain}: {result.reason}')
-        recorder = ScalarRecorder([topics.TIP_LASER])
-        half = duration_s / 2
-
-        def switch_on(msg):  # on the charge of each sample, before V_s reaches the PPF
-            if topics.stamp_ns(msg) >= half * 1e9 and not ppf.get_parameter('enabled').value:
-                ppf.set_parameters([Parameter('enabled', value=True)])
-
-        recorder.create_subscription(topics.SENSOR_CHARGE.type, topics.SENSOR_CHARGE.name,
-                                     switch_on, topics.SENSOR_CHARGE.qos)
-        if common.spin_nodes([*nodes, recorder], 'events') is not None:
-            return None
-        t, z = recorder.arrays(topics.TIP_LASER)
-        on_samples = (duration_s - half) * ppf.get_parameter('sample_rate_hz').value
-        saturated = ppf.controller.saturation_count / on_samples
-    settle = min(1.0, half / 2)
-    return (analysis.steady_amplitude(t, z, half - settle, half),
-            analysis.steady_amplitude(t, z, duration_s - settle, duration_s), saturated)
+def _run(plan, out):
+    """Run the story; print its table and notes; returns the names written in ``out``."""
+    from shearpiezo_ros.experiments import demo, outputs, summary
+    stages = Stages()
+    with outputs.staged(out) as staging:
+        try:
+            figures, notes, draw = demo.run_demo(
+                plan, stages, lambda label: os.path.join(staging, f'bag_{label}'))
+        finally:
+            stages.close()
+        result = summary.make('demo', dataclasses.asdict(plan), figures, notes)
+        pngs = [os.path.basename(p) for p in draw(staging)]
+        bags = [n for n in os.listdir(staging) if n.startswith('bag_')]
+        summary.write(os.path.join(staging, 'summary.json'), result)
+    print('\n' + demo.table(figures))
+    for note in result['notes']:
+        print(f'note: {note}')
+    return ['summary.json', *pngs, f'{len(bags)} bags (bag_zeta<zeta1>_<run>/)']

@@ -1,9 +1,10 @@
 """``shearpiezo experiment``: the paper's experiments on the live node graph (composed,
 lockstep) or, with ``--model-only``, straight from the reduced model.
 
-Each writes ``summary.json`` (documented keys, SI units) and PNG plots to ``--out`` (default
-out/<experiment>/), prints the summary (``--json``: as JSON) and shows a progress bar on
-stderr while the graph runs.
+Each writes ``summary.json`` (documented keys, SI units), PNG plots and the bag of each graph
+run (``bag_<run>/``, MCAP) to ``--out`` (default out/<experiment>/), all at once when it
+succeeded, prints the summary (``--json``: as JSON) and shows a progress bar on stderr
+while the graph runs.
 """
 import json
 import math
@@ -99,9 +100,9 @@ def _validate(args):
         args.switch_at = _number(args.switch_at, '--switch-at', 1.0, args.duration - 1.0)
 
 
-def _out_dir(args):
-    """The output directory, created now (so a bad --out fails before any run); returns
-    (path, created)."""
+def make_out_dir(args):
+    """The output directory ``args.out`` (default out/<args.name>/), created now (so a bad
+    --out fails before any run); returns (path, created)."""
     out = args.out or os.path.join('out', args.name)
     created = not os.path.isdir(out)
     try:
@@ -158,7 +159,7 @@ def _print(summary, stream=sys.stdout):
 
 def run(args):
     _validate(args)
-    out, created = _out_dir(args)
+    out, created = make_out_dir(args)
     try:
         return _run(args, out)
     except KeyboardInterrupt:
@@ -171,21 +172,24 @@ def run(args):
 
 
 def _run(args, out):
-    from shearpiezo_ros.experiments import drivers, summary
+    from shearpiezo_ros.experiments import drivers, outputs, summary
     bar = ProgressBar(args.name)
-    try:
-        figures, notes, draw = drivers.DRIVERS[args.name](args, bar)
-    finally:
-        bar.close()
     settings = {k: v for k, v in vars(args).items()
                 if k not in ('func', 'json', 'out', 'command', 'experiment', 'name')}
-    result = summary.make(args.name, settings, figures, notes)
-    pngs = draw(out)
-    summary.write(os.path.join(out, 'summary.json'), result)
+    with outputs.staged(out) as staging:
+        args.out = staging  # everything gathers here, moved into out once it is all done
+        try:
+            figures, notes, draw = drivers.DRIVERS[args.name](args, bar)
+        finally:
+            bar.close()
+        result = summary.make(args.name, settings, figures, notes)
+        bags = sorted(os.listdir(staging))
+        pngs = draw(staging)
+        summary.write(os.path.join(staging, 'summary.json'), result)
     if args.json:
         print(json.dumps(result, indent=2, sort_keys=True))
     else:
         _print(result)
         print(f'wrote {os.path.join(out, "summary.json")}' +
-              ''.join(f', {os.path.basename(p)}' for p in pngs))
+              ''.join(f', {os.path.basename(p)}' for p in pngs + bags))
     return 0

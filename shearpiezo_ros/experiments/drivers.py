@@ -6,6 +6,7 @@ runs go through :mod:`shearpiezo_ros.experiments.graph` (imported only when a gr
 so ``--model-only`` needs no ROS).
 """
 import math
+import os
 
 import numpy as np
 
@@ -44,15 +45,21 @@ class Progress:
         return lambda fraction: self.report((offset + fraction) / self.total)
 
 
+def bag_path(opts, label):
+    """Where a run's bag goes: ``bag_<label>`` in the experiment's output directory."""
+    return os.path.join(opts.out, f'bag_{label}')
+
+
 def _series(rec, spec, topic):
     return _graph().samples(rec, topic, spec.sample_rate_hz, spec.duration_s)
 
 
 # -- identify ---------------------------------------------------------------------------
-def identify_run(sample_rate_hz, zeta1, amplitude_v, period_s, periods, progress):
+def identify_run(sample_rate_hz, zeta1, amplitude_v, period_s, periods, progress, bag=None):
     """Actuator chirp (``periods`` x ``period_s``), then a base chirp and its decay (2
-    periods), in one graph run. Returns the identified PlantFrf on the 1/period grid,
-    the H12/H22 estimates, the sweep's stop frequency and its note, and the wall time."""
+    periods), in one graph run (its bag at ``bag``, if given). Returns the identified
+    PlantFrf on the 1/period grid, the H12/H22 estimates, the sweep's stop frequency and
+    its note, and the wall time."""
     graph, topics = _graph(), _topics()
     f_stop, note = frf.sweep_stop_hz(1000.0, sample_rate_hz)
     u = identify.actuator_chirp(sample_rate_hz, period_s, amplitude_v, f_stop, periods,
@@ -64,7 +71,7 @@ def identify_run(sample_rate_hz, zeta1, amplitude_v, period_s, periods, progress
                      disturbance={'mode': 'chirp', 'sweep': 'log', 'f0_hz': 1.0,
                                   'f1_hz': f_stop, 'amplitude_m_per_s2': 1.0,
                                   'duration_s': period_s,
-                                  'start_s': base_start / sample_rate_hz})
+                                  'start_s': base_start / sample_rate_hz}, bag=bag)
     rec = graph.run(spec, progress)
     applied, sensor, tip, base = (_series(rec, spec, t) for t in (
         topics.ACTUATOR_APPLIED, topics.SENSOR_VOLTAGE, topics.TIP_LASER,
@@ -80,7 +87,8 @@ def identify_run(sample_rate_hz, zeta1, amplitude_v, period_s, periods, progress
     return plant, est, f_stop, note, rec['wall_s']
 
 
-def _model_settings(model):
+def model_figures(model):
+    """The model's own f1, zeta1, H0 and mode 1's share of H0 (summary keys)."""
     return {'f1_hz': float(model.frequencies_hz[0]), 'zeta1': float(model.damping_ratios[0]),
             'h0_v_per_v': float(model.h0_v_per_v),
             'mode1_share_of_h0': float(model.mode1_share_of_h0)}
@@ -106,13 +114,14 @@ def run_identify(opts, report):
         return figures, notes, lambda out: []
     plant, est, f_stop, note, wall = identify_run(opts.sample_rate, opts.zeta1,
                                                   opts.amplitude, opts.period, opts.periods,
-                                                  Progress(report, 1).run())
+                                                  Progress(report, 1).run(),
+                                                  bag_path(opts, 'identify'))
     notes += [note] if note else []
     measured = _ident_figures(identify.figures(plant.frequencies_hz, plant.h12, plant.h22,
                                                corner))
     coherence = est['h22'].band(2 * corner, 0.8 * measured['f1_hz']).coherence
     figures.update(measured, sweep_stop_hz=f_stop, wall_s=wall,
-                   model=_model_settings(model),
+                   model=model_figures(model),
                    coherence_min=float(coherence.min()) if coherence.size else None)
     steps = abs(measured['h0_v_per_v']) * opts.amplitude / ADC_STEP_V
     notes.append(f'V_s at the H0 plateau is {steps:.1f} ADC steps (12 bits, +-10 V): H0 '
@@ -137,7 +146,7 @@ def _peak_figures(f, open_tip, closed_tip, open_sensor, closed_sensor, f1):
 
 
 def closed_loop_run(sample_rate_hz, zeta1, ppf, base_amplitude, period_s, inject_v, progress,
-                    before_start=None):
+                    before_start=None, bag=None):
     """Base log chirp (one period, then one of decay), then, if ``inject_v``, an actuator
     chirp added to the PPF command (one period and one of decay). Returns the transient
     FRFs z2/z1'' and V_s/r on a 4x zero-padded grid (V_s/r None without injection),
@@ -154,7 +163,7 @@ def closed_loop_run(sample_rate_hz, zeta1, ppf, base_amplitude, period_s, inject
                      zeta1=zeta1, excitation_v=r, ppf=ppf, before_start=before_start,
                      disturbance={'mode': 'chirp', 'sweep': 'log', 'f0_hz': 1.0,
                                   'f1_hz': f_stop, 'amplitude_m_per_s2': base_amplitude,
-                                  'duration_s': period_s})
+                                  'duration_s': period_s}, bag=bag)
     rec = graph.run(spec, progress)
     base, tip, sensor, command = (_series(rec, spec, t) for t in (
         topics.BASE_ACCELERATION, topics.TIP_LASER, topics.SENSOR_VOLTAGE,
@@ -202,7 +211,8 @@ def run_gains(opts, report):
                 params = identify.paper_setting(f1, model.h0_v_per_v, g)
                 curves[g] = closed_loop_run(opts.sample_rate, zeta, _ppf(params, g > 0),
                                             amplitude, opts.period, INJECTION_V,
-                                            progress.run())
+                                            progress.run(),
+                                            bag=bag_path(opts, f'zeta{zeta:g}_g{g:g}'))
                 walls.append(curves[g][3])
             steps = abs(closed_loop.band_peak(plants[zeta].frequencies_hz, plants[zeta].h22,
                                               f1)[0]) * INJECTION_V / ADC_STEP_V
@@ -250,26 +260,41 @@ def run_gains(opts, report):
 
 
 # -- time response ----------------------------------------------------------------------
-def time_response_runs(sample_rate_hz, zeta1, params, amplitude, event_s, duration_s,
-                       progress):
-    """The three graph runs of the time-response experiment (see
-    :func:`time_response.figures`), as dicts of per-sample arrays."""
+# The three runs of the time response (:func:`time_response.figures`): base sine at f1
+# throughout with PPF switched on at the event; the sine stopping at the event with PPF off;
+# and with PPF on throughout.
+TIME_RESPONSE_RUNS = ('switch', 'settle_off', 'settle_on')
+
+
+def time_response_run(kind, sample_rate_hz, zeta1, params, amplitude, event_s, duration_s,
+                      progress, bag=None):
+    """One run of :data:`TIME_RESPONSE_RUNS` on the graph (its bag at ``bag``, if given),
+    as a dict of per-sample arrays: 'time_s', 'tip_m', 'command_v', 'applied_v', and
+    'wall_s'."""
     graph, topics = _graph(), _topics()
-    sine = {'mode': 'sine', 'amplitude_m_per_s2': amplitude, 'frequency_hz': 0.0}
-    runs = []
-    for stop_s, enabled, switches in ((0.0, False, ((event_s, {'enabled': True}),)),
-                                      (event_s, False, ()), (event_s, True, ())):
-        spec = graph.Run(duration_s=duration_s, sample_rate_hz=sample_rate_hz, zeta1=zeta1,
-                         disturbance={**sine, 'stop_s': stop_s}, ppf=_ppf(params, enabled),
-                         switches=switches)
-        rec = graph.run(spec, progress.run())
-        n = int(math.floor(duration_s * sample_rate_hz))
-        runs.append({'time_s': np.arange(n) / sample_rate_hz,
-                     'tip_m': _series(rec, spec, topics.TIP_LASER),
-                     'command_v': _series(rec, spec, topics.ACTUATOR_COMMAND),
-                     'applied_v': _series(rec, spec, topics.ACTUATOR_APPLIED),
-                     'wall_s': rec['wall_s']})
-    return runs
+    stop_s, enabled, switches = {'switch': (0.0, False, ((event_s, {'enabled': True}),)),
+                                 'settle_off': (event_s, False, ()),
+                                 'settle_on': (event_s, True, ())}[kind]
+    spec = graph.Run(duration_s=duration_s, sample_rate_hz=sample_rate_hz, zeta1=zeta1,
+                     disturbance={'mode': 'sine', 'amplitude_m_per_s2': amplitude,
+                                  'frequency_hz': 0.0, 'stop_s': stop_s},
+                     ppf=_ppf(params, enabled), switches=switches, bag=bag)
+    rec = graph.run(spec, progress)
+    n = int(math.floor(duration_s * sample_rate_hz))
+    return {'time_s': np.arange(n) / sample_rate_hz,
+            'tip_m': _series(rec, spec, topics.TIP_LASER),
+            'command_v': _series(rec, spec, topics.ACTUATOR_COMMAND),
+            'applied_v': _series(rec, spec, topics.ACTUATOR_APPLIED),
+            'wall_s': rec['wall_s']}
+
+
+def time_response_runs(sample_rate_hz, zeta1, params, amplitude, event_s, duration_s,
+                       progress, bags=None):
+    """The three runs of :data:`TIME_RESPONSE_RUNS`, in that order; ``bags(kind)`` names
+    each run's bag (None: scratch bags)."""
+    return [time_response_run(kind, sample_rate_hz, zeta1, params, amplitude, event_s,
+                              duration_s, progress.run(), bags(kind) if bags else None)
+            for kind in TIME_RESPONSE_RUNS]
 
 
 def run_time_response(opts, report):
@@ -287,7 +312,8 @@ def run_time_response(opts, report):
     if not opts.model_only:
         params = identify.paper_setting(pred['f1_hz'], model.h0_v_per_v, opts.gain)
         runs = time_response_runs(opts.sample_rate, zeta, params, opts.amplitude,
-                                  opts.switch_at, opts.duration, Progress(report, 3))
+                                  opts.switch_at, opts.duration, Progress(report, 3),
+                                  lambda kind: bag_path(opts, kind))
         figures['measured'] = time_response.figures(*runs, opts.switch_at, opts.duration,
                                                     VOLTAGE_LIMIT_V)
         figures['wall_s'] = float(sum(r['wall_s'] for r in runs))
@@ -309,7 +335,8 @@ def run_time_response(opts, report):
 
 
 # -- tune -------------------------------------------------------------------------------
-def _setting(params):
+def setting_figures(params):
+    """A PPF setting under the summary's keys."""
     return {'gain': params.gain, 'filter_damping': params.damping,
             'filter_frequency_hz': params.frequency_hz, 'h0_v_per_v': params.h0}
 
@@ -340,7 +367,8 @@ def run_tune(opts, report):
         ident = model_only.identify(plant, corner)
     else:
         plant, _, _, note, wall = identify_run(opts.sample_rate, zeta, opts.amplitude,
-                                               opts.period, opts.periods, progress.run())
+                                               opts.period, opts.periods, progress.run(),
+                                               bag_path(opts, 'identify'))
         walls.append(wall)
         notes += [note] if note else []
         ident = identify.figures(plant.frequencies_hz, plant.h12, plant.h22, corner)
@@ -348,8 +376,9 @@ def run_tune(opts, report):
     tuned, paper = result['params'], result['paper_params']
     figures = {'f1_hz': ident['f1_hz'], 'zeta1': ident['zeta1'],
                'h0_v_per_v': ident['h0_v_per_v'], 'sample_rate_hz': opts.sample_rate,
-               'tuned': {**_setting(tuned), 'predicted': summary.documented(result['figures'])},
-               'paper': {**_setting(paper),
+               'tuned': {**setting_figures(tuned),
+                         'predicted': summary.documented(result['figures'])},
+               'paper': {**setting_figures(paper),
                          'predicted': summary.documented(result['paper_figures'])}}
     if not opts.model_only:
         f1 = ident['f1_hz']
@@ -357,14 +386,16 @@ def run_tune(opts, report):
         amplitude = _base_amplitude(model, [tuned, paper], opts.sample_rate, opts.period)
         figures['disturbance_amplitude_m_per_s2'] = amplitude
         open_tip, _, _, wall = closed_loop_run(opts.sample_rate, zeta, {}, amplitude,
-                                               opts.period, 0.0, progress.run())
+                                               opts.period, 0.0, progress.run(),
+                                               bag=bag_path(opts, 'open_loop'))
         walls.append(wall)
         f = open_tip.frequencies_hz
         for key, params in (('tuned', tuned), ('paper', paper)):
             readback = {}
             tip, _, peak_v, wall = closed_loop_run(
                 opts.sample_rate, zeta, {}, amplitude, opts.period, 0.0, progress.run(),
-                before_start=_apply_and_read_back(params, readback))
+                before_start=_apply_and_read_back(params, readback),
+                bag=bag_path(opts, key))
             walls.append(wall)
             figures[key]['measured'] = {
                 'peak_reduction_db': closed_loop.peak_reduction_db(f, open_tip.response,

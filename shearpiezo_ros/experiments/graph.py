@@ -6,11 +6,11 @@ actuator_driver) with the run's overrides, puts either an excitation node (ident
 it answers every /sensor/voltage sample with the chirp, in place of the PPF) or the PPF
 controller with its command relayed through the excitation node (which adds an injected
 voltage) in front of the driver, spins until sim_node's duration ends and returns the
-recorded signals.
+signals recorded in the run's bag.
 
-Two seams stay small on purpose: :func:`recorder` (in-process today, a bag recorder later)
-and :func:`damped_model_file` (a re-damped model file today, sim_node's damping parameter
-later).
+The signals are recorded by a bag_recorder node composed in the same executor, and the
+analyses read them back from that bag (:func:`read_bag`), as they would read a bag of the
+rig. sim_node's ``damping.zeta1`` sets the structural damping of mode 1.
 """
 import dataclasses
 import math
@@ -20,6 +20,7 @@ import tempfile
 import threading
 
 import numpy as np
+import rclpy.logging
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -27,13 +28,15 @@ from rclpy.task import Future
 
 from shearpiezo_ros import paths, topics
 from shearpiezo_ros.nodes import common, graph_nodes
-from shearpiezo_ros.nodes.recorder import ScalarRecorder
 
-# The PPF's command goes here when the excitation node relays it (experiment-private).
-PPF_COMMAND = topics.Topic('/experiment/ppf_command', topics.Vector3Stamped,
-                           topics.CONTROL_QOS, 'V', 'PPF command before the injected voltage')
+# What the analyses read back from a run's bag (every scalar of the loop but the true tip
+# displacement and the sensor charge, which a rig cannot measure).
 RECORDED = (topics.BASE_ACCELERATION, topics.SENSOR_VOLTAGE, topics.TIP_LASER,
             topics.ACTUATOR_COMMAND, topics.ACTUATOR_APPLIED)
+RECORDER_NAME = 'experiment_recorder'
+# Their info lines (start, finish, bag closed) would break into the progress bar; warnings
+# and errors still show.
+QUIET_LOGGERS = ('sim_node', RECORDER_NAME)
 STEADY = Clock(clock_type=ClockType.STEADY_TIME)
 
 
@@ -57,6 +60,10 @@ class Run:
         ppf_controller parameters; None runs without it (open loop, the excitation alone).
     switches : tuple of (float, dict)
         (time [s], ppf parameters) set in-process on the first sample at or after the time.
+    bag : str or None
+        Where the run's bag goes (a directory that does not exist yet); it is written
+        beside it and moved there only once the run completed. None: the bag is scratch,
+        deleted once read back.
     before_start : callable or None
         ``before_start(node)``, called in a thread once the graph is up and before the
         first sample (the loop starts only after it returns); ``node`` is an rclpy node
@@ -71,6 +78,7 @@ class Run:
     ppf: dict = None
     switches: tuple = ()
     before_start: object = None
+    bag: str = None
 
 
 class ExcitationNode(Node):
@@ -91,7 +99,7 @@ class ExcitationNode(Node):
         self._publisher = None
         self._opened = threading.Event()
         self._signals_wrapped = False
-        source = PPF_COMMAND if relay else topics.SENSOR_VOLTAGE
+        source = topics.EXPERIMENT_PPF_COMMAND if relay else topics.SENSOR_VOLTAGE
         self.create_subscription(source.type, source.name,
                                  topics.scalar_callback(self._on_sample), source.qos, raw=True)
         self._poll = self.create_timer(0.02, self._open_when_asked, clock=STEADY)
@@ -138,26 +146,55 @@ class ExcitationNode(Node):
         """Nothing to release: the driver's watchdog takes the actuator to 0 V."""
 
 
-def damped_model_file(zeta1, directory):
-    """A model file with mode 1 re-damped to ``zeta1`` in ``directory`` (absolute path)."""
-    from shearpiezo_ros.experiments import model_only
-    from sim_node.model.model_file import save_reduced_model
-    path = os.path.join(os.path.abspath(directory), f'beam_model_zeta1_{zeta1:g}.npz')
-    save_reduced_model(path, model_only.load(zeta1=zeta1))
-    return path
+def recorder(bag_path, recorded=RECORDED):
+    """A bag_recorder node writing ``recorded`` to a new bag at ``bag_path`` (MCAP),
+    composed in the run's executor; it closes the bag when the graph stops."""
+    from shearpiezo_ros.nodes.bag_recorder import BagRecorder
+    names = ','.join(t.name for t in recorded)
+    return BagRecorder(parameter_overrides=_overrides({'output': str(bag_path),
+                                                       'topics': names}),
+                       cli_args=['--ros-args', '-r', f'__node:={RECORDER_NAME}'])
 
 
-def recorder(recorded=RECORDED):
-    """(node, fetch): the node records ``recorded`` while the graph spins; ``fetch()``
-    returns {topic name: (time_s, values)} afterwards."""
-    node = ScalarRecorder(recorded, name='experiment_recorder')
-    return node, lambda: {t.name: node.arrays(t) for t in recorded}
+class LastSamples(Node):
+    """Holds the recorder open until the run's last samples are in its bag.
+
+    When sim_node's duration ends the spin stops with the last sample's answers still
+    queued in the other nodes (the tip laser's last reading, for one); bag_recorder's own
+    drain ends once no message came for it for a moment, which may be before those
+    callbacks ran. Placed just before the recorder, this node's shutdown spins the executor
+    until the recorder holds ``samples`` messages of every topic (or ``timeout_s``), and
+    only when the run completed (a stopped run stops at once).
+    """
+
+    def __init__(self, recorder, samples, completed, timeout_s=2.0):
+        super().__init__('experiment_last_samples')
+        self.finished = Future()  # never done: runs as long as the graph
+        self._recorder, self._samples = recorder, samples
+        self._completed, self._timeout_s = completed, timeout_s
+
+    def on_shutdown(self):
+        if not self._completed():
+            return
+        deadline = STEADY.now().nanoseconds + self._timeout_s * 1e9
+        counts = self._recorder.writer.counts
+        while min(counts.values()) < self._samples and STEADY.now().nanoseconds < deadline:
+            self.executor.spin_once(timeout_sec=0.01)
 
 
-def _progress_timer(node, rows, duration_s, progress):
+def read_bag(bag_path, recorded=RECORDED):
+    """{topic name: (time_s, values)} of ``recorded``, from the bag, in stamp order."""
+    from shearpiezo_ros.bag.reader import open_bag
+    out = {}
+    for name, rows in open_bag(bag_path).scalars_many([t.name for t in recorded]).items():
+        order = np.argsort(rows.stamp_ns, kind='stable')
+        out[name] = (rows.stamp_ns[order] * 1e-9, rows.value[order])
+    return out
+
+
+def _progress_timer(node, recorder, duration_s, progress):
     def report():
-        if rows:
-            progress(min(1.0, rows[-1][0] / duration_s))
+        progress(min(1.0, recorder.latest_ns * 1e-9 / duration_s))
     node.create_timer(0.25, report, clock=STEADY)
 
 
@@ -196,53 +233,66 @@ def run(spec, progress=None):
     KeyboardInterrupt
         If SIGINT or SIGTERM stopped the graph before sim_node's duration ended.
     """
-    with tempfile.TemporaryDirectory(prefix='shearpiezo_experiment_') as tmp:
-        rate = [Parameter('sample_rate_hz', value=float(spec.sample_rate_hz))]
-        sim = {'lockstep': True, 'duration_s': float(spec.duration_s),
-               **{f'disturbance.{k}': v for k, v in spec.disturbance.items()}}
-        if spec.zeta1 is not None:
-            sim['model_file'] = damped_model_file(spec.zeta1, tmp)
-        if 'disturbance.mode' not in sim:
-            sim['disturbance.mode'] = 'off'
-        with graph_nodes.initialised(paths.config_path('sim_rig.yaml')):
-            nodes = [cls(parameter_overrides=rate) for cls in (
-                graph_nodes.ActuatorDriver, graph_nodes.SensorAcquisition,
-                graph_nodes.TipLaser)]
-            sim_node = graph_nodes.SimNode(parameter_overrides=rate + _overrides(sim))
-            nodes.append(sim_node)
-            excitation = ExcitationNode(spec.excitation_v, spec.sample_rate_hz,
-                                        relay=spec.ppf is not None)
-            nodes.append(excitation)
-            ppf = None
-            if spec.ppf is not None:
-                ppf = graph_nodes.PpfControllerNode(
-                    parameter_overrides=rate + _overrides(spec.ppf),
-                    cli_args=['--ros-args', '-r',
-                              f'{topics.ACTUATOR_COMMAND.name}:={PPF_COMMAND.name}'])
-                nodes.append(ppf)
-            rec, fetch = recorder()
-            nodes.append(rec)
-            if progress is not None:
-                _progress_timer(rec, rec.samples[topics.SENSOR_VOLTAGE.name],
-                                spec.duration_s, progress)
-            if spec.switches:
-                _switcher(rec, ppf, spec.switches)
-            thread = _start_hook(spec.before_start, excitation, rec)
-            started = STEADY.now().nanoseconds
-            common.spin_nodes(nodes, 'events')
-            wall_s = (STEADY.now().nanoseconds - started) * 1e-9
-            if progress is not None:
-                progress(1.0)
-            if thread is not None:
-                thread.join(timeout=1.0)
-            out = fetch()
-            completed = sim_node.finished.done()
-    if thread is not None and thread.error:
-        raise thread.error[0]
-    if not completed:  # SIGINT or SIGTERM stopped the spin: stop the whole experiment
-        raise KeyboardInterrupt
+    scratch_parent = None
+    if spec.bag is not None:  # the scratch bag beside its place: moved there by a rename
+        scratch_parent = os.path.dirname(os.path.abspath(spec.bag))
+        os.makedirs(scratch_parent, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix='.shearpiezo_run_', dir=scratch_parent) as tmp:
+        scratch = os.path.join(tmp, 'bag')
+        wall_s, completed, error = _spin(spec, scratch, progress)
+        if error:
+            raise error[0]
+        if not completed:  # SIGINT or SIGTERM stopped the spin: stop the whole experiment
+            raise KeyboardInterrupt
+        out = read_bag(scratch)
+        if spec.bag is not None:
+            os.rename(scratch, spec.bag)
     out['wall_s'] = wall_s
     return out
+
+
+def _spin(spec, bag_path, progress):
+    """Build the graph, spin it to its end; (wall time [s], completed, [hook error])."""
+    rate = [Parameter('sample_rate_hz', value=float(spec.sample_rate_hz))]
+    sim = {'lockstep': True, 'duration_s': float(spec.duration_s),
+           **{f'disturbance.{k}': v for k, v in spec.disturbance.items()}}
+    if spec.zeta1 is not None:  # sim_node re-discretises the model with it at start
+        sim['damping.zeta1'] = float(spec.zeta1)
+    if 'disturbance.mode' not in sim:
+        sim['disturbance.mode'] = 'off'
+    with graph_nodes.initialised(paths.config_path('sim_rig.yaml')):
+        for name in QUIET_LOGGERS:
+            rclpy.logging.set_logger_level(name, rclpy.logging.LoggingSeverity.WARN)
+        nodes = [cls(parameter_overrides=rate) for cls in (
+            graph_nodes.ActuatorDriver, graph_nodes.SensorAcquisition, graph_nodes.TipLaser)]
+        sim_node = graph_nodes.SimNode(parameter_overrides=rate + _overrides(sim))
+        nodes.append(sim_node)
+        excitation = ExcitationNode(spec.excitation_v, spec.sample_rate_hz,
+                                    relay=spec.ppf is not None)
+        nodes.append(excitation)
+        ppf = None
+        if spec.ppf is not None:
+            remap = f'{topics.ACTUATOR_COMMAND.name}:={topics.EXPERIMENT_PPF_COMMAND.name}'
+            ppf = graph_nodes.PpfControllerNode(parameter_overrides=rate + _overrides(spec.ppf),
+                                                cli_args=['--ros-args', '-r', remap])
+            nodes.append(ppf)
+        rec = recorder(bag_path)
+        samples = int(math.floor(spec.duration_s * spec.sample_rate_hz))
+        nodes += [LastSamples(rec, samples, sim_node.finished.done), rec]
+        if progress is not None:
+            _progress_timer(excitation, rec, spec.duration_s, progress)
+        if spec.switches:
+            _switcher(excitation, ppf, spec.switches)
+        thread = _start_hook(spec.before_start, excitation, excitation)
+        started = STEADY.now().nanoseconds
+        common.spin_nodes(nodes, 'events')  # the recorder closes its bag as it stops
+        wall_s = (STEADY.now().nanoseconds - started) * 1e-9
+        if progress is not None:
+            progress(1.0)
+        if thread is not None:
+            thread.join(timeout=1.0)
+        completed = sim_node.finished.done()
+    return wall_s, completed, thread.error if thread is not None else []
 
 
 class _Hook(threading.Thread):

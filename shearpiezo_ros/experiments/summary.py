@@ -35,6 +35,7 @@ KEYS = {
     'saturating': 'figures with the 200 V voltage limit (these keys)',
     'peak_applied_v': 'largest |applied actuator voltage| [V]',
     'saturated_fraction': 'fraction of samples at the voltage limit [-]',
+    'amplitude_reduction_db': '20 log10 of the steady tip amplitude without / with PPF [dB]',
     'linear_limit_m_per_s2': 'base amplitude up to which the PPF command stays under the '
                              'limit [m/s^2]',
     'disturbance_amplitude_m_per_s2': 'base acceleration amplitude [m/s^2]',
@@ -53,6 +54,7 @@ KEYS = {
                      '0.8 f1 [-]',
     'proposed': 'PPF setting proposed from the identified figures (these keys)',
     'model': 'the model\'s own figures (these keys)',
+    'identified': 'figures identified on the graph (these keys)',
     'applied': 'ppf_controller parameters read back after the tuned setting was applied '
                '(gain, damping, frequency_hz, h0, enabled)',
     'closed_peak_frequency_hz': 'frequency of the closed-loop z2/z1\'\' peak [Hz]',

@@ -9,10 +9,14 @@ import numpy as np
 from shearpiezo_ros.analysis import steady_amplitude
 
 __all__ = ['steady_amplitude', 'settling_time', 'saturated_fraction', 'peak_abs',
-           'linear_limit_amplitude', 'figures']
+           'linear_limit_amplitude', 'noise_floor', 'figures']
 
-# Settling bound as a fraction of the steady tip amplitude without PPF.
+# Settling bound as a fraction of the steady tip amplitude without PPF ...
 SETTLING_FRACTION = 0.05
+# ... but never below this many rms of what the laser reads with the beam at rest (the last
+# second of the run without PPF, long after the sine stopped): a bound inside the sensor's
+# noise is never met (for Gaussian noise, 6 sigma is left about once in 10^9 samples).
+NOISE_SIGMAS = 6.0
 
 
 def _pair(time_s, signal):
@@ -86,6 +90,13 @@ def linear_limit_amplitude(amplitude, peak_linear_command_v, limit_v=200.0):
     return float(amplitude * limit_v / abs(peak_linear_command_v))
 
 
+def noise_floor(time_s, signal, duration_s):
+    """rms of ``signal`` over the last second of a record at rest (NaN left out)."""
+    t, x = _pair(time_s, signal)
+    window = (t >= duration_s - 1.0) & np.isfinite(x)
+    return float(np.sqrt(np.mean(x[window] ** 2))) if window.any() else 0.0
+
+
 def figures(switch, settle_off, settle_on, event_s, duration_s, limit_v):
     """The time-response experiment's figures from its three runs.
 
@@ -106,14 +117,16 @@ def figures(switch, settle_off, settle_on, event_s, duration_s, limit_v):
     -------
     dict
         'tip_amplitude_off_m', 'tip_amplitude_on_m', 'steady_command_v',
-        'settling_bound_m' (SETTLING_FRACTION x the amplitude off), 'settling_time_off_s',
+        'settling_bound_m' (SETTLING_FRACTION x the amplitude off, at least NOISE_SIGMAS x
+        the :func:`noise_floor` of ``settle_off``), 'settling_time_off_s',
         'settling_time_on_s', 'peak_command_v', 'peak_applied_v', 'saturated_fraction'
         (over the switch and settle_on runs, where PPF acts: the share of samples whose
         command is at the limit; the applied voltage sits on the DAC grid just below it).
     """
     t, z = switch['time_s'], switch['tip_m']
     off = steady_amplitude(t, z, event_s - 1.0, event_s)
-    bound = SETTLING_FRACTION * off
+    bound = max(SETTLING_FRACTION * off, NOISE_SIGMAS * noise_floor(
+        settle_off['time_s'], settle_off['tip_m'], duration_s))
     command = np.concatenate([switch['command_v'], settle_on['command_v']])
     applied = np.concatenate([switch['applied_v'], settle_on['applied_v']])
     return {'tip_amplitude_off_m': off,

@@ -23,6 +23,7 @@ import scipy.optimize
 
 from shearpiezo_ros import ppf
 from shearpiezo_ros.experiments import closed_loop
+from shearpiezo_ros.experiments.identify import PAPER_GAIN, paper_setting
 
 
 @dataclasses.dataclass(frozen=True)
@@ -87,7 +88,8 @@ def _grid(space):
     return itertools.product(*axes)
 
 
-def tune(plant, f1_hz, h0, constraints=Constraints(), space=SearchSpace()):
+def tune(plant, f1_hz, h0, constraints=Constraints(), space=SearchSpace(),
+         hand_gain=PAPER_GAIN):
     """The best feasible PPF setting on an identified plant.
 
     Parameters
@@ -98,12 +100,15 @@ def tune(plant, f1_hz, h0, constraints=Constraints(), space=SearchSpace()):
         Identified first natural frequency [Hz] and H0 [V/V].
     constraints : Constraints
     space : SearchSpace
+    hand_gain : float
+        g of the hand setting to beat (zeta_f = 0.3, f_f = f1; the paper's g = 0.3).
 
     Returns
     -------
     dict
         'params' (PPFParameters), 'figures' (of :func:`figures`), 'paper_params' and
-        'paper_figures' (g = 0.3, zeta_f = 0.3, f_f = f1 on the same plant),
+        'paper_figures' (the hand setting g = ``hand_gain``, zeta_f = 0.3, f_f = f1 on the
+        same plant),
         'constraints' (with the rise bound filled in).
 
     Raises
@@ -111,7 +116,7 @@ def tune(plant, f1_hz, h0, constraints=Constraints(), space=SearchSpace()):
     ValueError
         If no searched setting meets the constraints.
     """
-    paper = ppf.PPFParameters(gain=0.3, damping=0.3, frequency_hz=f1_hz, h0=h0)
+    paper = paper_setting(f1_hz, h0, hand_gain)
     paper_fig = figures(paper, plant, f1_hz)
     if constraints.max_lf_rise_db is None:
         constraints = dataclasses.replace(constraints,

@@ -11,19 +11,26 @@ import sys
 
 import pytest
 
-from shearpiezo_ros.experiments import summary
+from shearpiezo_ros import topics
+from shearpiezo_ros.bag.reader import open_bag
+from shearpiezo_ros.experiments import summary, time_response
+from shearpiezo_ros.experiments.graph import RECORDED
 
 SHEARPIEZO = os.path.join(os.path.dirname(sys.executable), 'shearpiezo')
 SHORT = {
     'identify': ['--period', '1'],
     'identify-low': ['--period', '2', '--zeta1', '0.01'],
-    'gains': ['--period', '1', '--zeta1', '0.11', '--gains', '0.3'],
+    'gains': ['--period', '1', '--zeta1', '0.11', '--gains', '0.1,0.3'],
     'time-response': ['--switch-at', '2', '--duration', '4'],
     'tune': ['--period', '1'],
 }
 PNGS = {'identify': {'identify_frf.png'}, 'identify-low': {'identify_frf.png'},
         'gains': {'gains_table_zeta0.11.png', 'gains_zeta0.11.png', 'nyquist_zeta0.11.png'},
         'time-response': {'time_response.png'}, 'tune': {'tune.png', 'tune_nyquist.png'}}
+BAGS = {'identify': {'bag_identify'}, 'identify-low': {'bag_identify'},
+        'gains': {'bag_zeta0.11_g0', 'bag_zeta0.11_g0.1', 'bag_zeta0.11_g0.3'},
+        'time-response': {'bag_switch', 'bag_settle_off', 'bag_settle_on'},
+        'tune': {'bag_identify', 'bag_open_loop', 'bag_tuned', 'bag_paper'}}
 
 
 def shearpiezo(*args, cwd=None, timeout=900):
@@ -74,6 +81,37 @@ def test_command_writes_its_summary_with_documented_keys_and_its_plots(results, 
     assert written['wall_s'] > 0
 
 
+@pytest.mark.parametrize('case', list(SHORT))
+def test_each_graph_run_leaves_its_bag_in_the_output_directory(results, case):
+    _, out, printed = results(case)
+    names = {p.name for p in out.iterdir()}
+    assert {n for n in names if n.startswith('bag_')} == BAGS[case]
+    assert not [n for n in names if n.startswith('.')]  # no staging or scratch left
+    rate = printed['settings']['sample_rate']
+    for name in BAGS[case]:
+        bag = open_bag(out / name)
+        assert bag.damage is None
+        assert set(bag.topics) == {t.name for t in RECORDED}
+        # Every sample of the run, the last one too (lockstep: one message per sample).
+        tip = bag.scalars(topics.TIP_LASER.name)
+        k = tip.stamp_ns / (1e9 / rate)
+        assert sorted(k.round()) == list(range(bag.topics[topics.SENSOR_VOLTAGE.name].count))
+
+
+def test_the_time_response_figures_are_read_from_its_bags(results):
+    _, out, printed = results('time-response')
+    switch, duration = printed['settings']['switch_at'], printed['settings']['duration']
+    rate = printed['settings']['sample_rate']
+    tip = open_bag(out / 'bag_switch').scalars(topics.TIP_LASER.name)
+    t = (tip.stamp_ns / (1e9 / rate)).round() / rate
+    assert time_response.steady_amplitude(t, tip.value, switch - 1, switch) == pytest.approx(
+        printed['measured']['tip_amplitude_off_m'], rel=1e-9)
+    assert time_response.steady_amplitude(t, tip.value, duration - 1, duration) == \
+        pytest.approx(printed['measured']['tip_amplitude_on_m'], rel=1e-9)
+    command = open_bag(out / 'bag_switch').scalars(topics.ACTUATOR_COMMAND.name)
+    assert time_response.peak_abs(command.value) <= printed['measured']['peak_command_v']
+
+
 def test_identify_on_the_graph_agrees_with_the_model_only_path(results):
     """Item 7: f1 within 1 %, zeta within 10 %, at both damping levels."""
     for case, zeta in (('identify', 0.11), ('identify-low', 0.01)):
@@ -88,15 +126,16 @@ def test_identify_on_the_graph_agrees_with_the_model_only_path(results):
 
 
 def test_gains_peak_reduction_on_the_graph_agrees_with_the_prediction(results):
-    """Item 7: peak reduction within 0.5 dB where the actuator does not saturate; the
-    15 Hz rise within 0.5 dB too."""
+    """Item 7: peak reduction within 0.5 dB where the actuator does not saturate (at two
+    settings, g = 0.1 and 0.3); the 15 Hz rise within 0.5 dB too."""
     _, _, out = results('gains')
-    (row,) = out['rows']
-    assert row['measured']['peak_command_v'] < 200.0
-    assert row['measured']['peak_reduction_db'] == pytest.approx(
-        row['predicted']['peak_reduction_db'], abs=0.5)
-    assert row['measured']['lf_gain_change_db_15hz'] == pytest.approx(
-        row['predicted']['lf_gain_change_db_15hz'], abs=0.5)
+    assert [row['gain'] for row in out['rows']] == [0.1, 0.3]
+    for row in out['rows']:
+        assert row['measured']['peak_command_v'] < 200.0
+        assert row['measured']['peak_reduction_db'] == pytest.approx(
+            row['predicted']['peak_reduction_db'], abs=0.5)
+        assert row['measured']['lf_gain_change_db_15hz'] == pytest.approx(
+            row['predicted']['lf_gain_change_db_15hz'], abs=0.5)
 
 
 def test_time_response_on_the_graph_matches_the_saturating_model(results):
@@ -172,3 +211,93 @@ def test_ctrl_c_stops_the_whole_experiment_with_one_line_and_writes_nothing(tmp_
              if line.strip() and '%' not in line and '[INFO]' not in line]
     assert lines == ['shearpiezo experiment gains: interrupted, nothing written']
     assert not out.exists()
+
+
+# -- shearpiezo demo (what make demo runs) -------------------------------------------------
+DEMO_PNGS = {f'{kind}_zeta{z}.png' for kind in ('identify', 'tune') for z in ('0.11', '0.01')} | {
+    f'time_response_zeta{z}_{s}.png' for z in ('0.11', '0.01') for s in ('hand', 'tuned')}
+DEMO_BAGS = {f'bag_zeta{z}_{run}' for z in ('0.11', '0.01') for run in (
+    'identify', 'settle_off', 'switch_paper', 'settle_on_paper', 'switch_tuned',
+    'settle_on_tuned')}
+
+
+@pytest.fixture(scope='module')
+def demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp('demo')
+    proc = shearpiezo('demo', '--out', str(out))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return proc, out, json.loads((out / 'summary.json').read_text())
+
+
+def test_demo_prints_its_table_and_leaves_summary_plots_and_bags(demo):
+    proc, out, written = demo
+    assert proc.stderr == ''  # progress on stdout, nothing else to say
+    assert proc.stdout.count('100%') == 4  # identify and time response at each level
+    lines = proc.stdout.splitlines()
+    header = next(i for i, line in enumerate(lines) if 'zeta1 = 0.11' in line)
+    assert 'zeta1 = 0.01' in lines[header]
+    assert lines[header + 1].split() == ['hand', 'tuned', 'hand', 'tuned']
+    for label in ('identified f1 [Hz]', 'identified zeta1 [-]', 'identified H0 [V/V]',
+                  'tip amplitude off [um]', 'tip amplitude on [um]', 'reduction, time [dB]',
+                  'rise at 15 Hz, FRF [dB]', 'settling on [s]', 'saturated [%]'):
+        assert any(line.startswith(label) for line in lines[header:]), label
+    assert written['experiment'] == 'demo'
+    figures = {k: v for k, v in written.items() if k not in ('experiment', 'settings',
+                                                               'notes')}
+    assert set(_keys(figures)) <= set(summary.KEYS)
+    names = {p.name for p in out.iterdir()}
+    assert DEMO_PNGS <= names and all((out / p).stat().st_size > 1000 for p in DEMO_PNGS)
+    assert {n for n in names if n.startswith('bag_')} == DEMO_BAGS
+    assert not [n for n in names if n.startswith('.')]
+
+
+def test_demo_identifies_the_plant_at_both_damping_levels(demo):
+    _, _, written = demo
+    assert [row['zeta1'] for row in written['rows']] == [0.11, 0.01]
+    for row in written['rows']:
+        assert row['identified']['f1_hz'] == pytest.approx(row['model']['f1_hz'], rel=0.01)
+        assert row['identified']['zeta1'] == pytest.approx(row['zeta1'], rel=0.10)
+    assert 'sweep stops at 800 Hz' in ' '.join(written['notes'])
+
+
+def test_demo_tuned_setting_beats_the_hand_setting_at_both_damping_levels(demo):
+    """More reduction of the peak at no more rise at 15 Hz (on the identified FRFs), and
+    a smaller steady tip amplitude with PPF on the graph."""
+    _, _, written = demo
+    for row in written['rows']:
+        tuned, hand = row['tuned'], row['paper']
+        assert tuned['predicted']['peak_reduction_db'] > hand['predicted']['peak_reduction_db']
+        assert tuned['predicted']['lf_gain_change_db_15hz'] <= \
+            hand['predicted']['lf_gain_change_db_15hz'] + 1e-6
+        assert tuned['measured']['amplitude_reduction_db'] > \
+            hand['measured']['amplitude_reduction_db']
+        assert hand['gain'] == 0.3 and hand['filter_damping'] == 0.3
+        assert hand['filter_frequency_hz'] == row['identified']['f1_hz']
+
+
+def test_demo_says_where_the_actuator_saturates_with_the_measured_fraction(demo):
+    proc, _, written = demo
+    for row in written['rows']:
+        (note,) = [n for n in written['notes'] if n.startswith(f'zeta1 = {row["zeta1"]:g},')]
+        assert f'note: {note}' in proc.stdout
+        fractions = {k: row[k]['measured']['saturated_fraction'] for k in ('paper', 'tuned')}
+        if any(fractions.values()):
+            assert 'saturates at 200 V' in note
+            for key, label in (('paper', 'hand'), ('tuned', 'tuned')):
+                if fractions[key]:
+                    assert f'{label} in {fractions[key]:.1%} of the samples' in note
+        else:
+            assert 'no sample saturated' in note
+
+
+@pytest.mark.parametrize('args, field', [
+    (['--amplitude', '0'], '--amplitude'), (['--amplitude', 'x'], '--amplitude'),
+    (['--duration', '5'], '--duration'),
+])
+def test_demo_refuses_bad_input_in_one_line_before_running(tmp_path, args, field):
+    out = tmp_path / 'out'
+    proc = shearpiezo('demo', *args, '--out', str(out), timeout=60)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and field in lines[0], proc.stderr
+    assert proc.stdout == '' and not out.exists()

@@ -79,3 +79,14 @@ def test_beats_the_paper_setting_on_the_model_at_no_more_low_frequency_rise(zeta
     tuned, paper = out['figures'], out['paper_figures']
     assert tuned['peak_reduction_db'] > paper['peak_reduction_db'] + 0.5
     assert tuned['lf_gain_change_db_15hz'] <= paper['lf_gain_change_db_15hz'] + 1e-9
+
+
+def test_the_hand_setting_to_beat_takes_its_gain_and_sets_the_rise_bound():
+    plant = _plant()
+    out = tuner.tune(plant, FN, -1e-5, tuner.Constraints(disturbance_m_per_s2=1e-6),
+                     hand_gain=0.2)
+    hand = out['paper_params']
+    assert (hand.gain, hand.damping, hand.frequency_hz) == (0.2, 0.3, FN)
+    assert out['constraints'].max_lf_rise_db == pytest.approx(
+        tuner.figures(hand, plant, FN)['lf_gain_change_db_15hz'])
+    assert out['figures']['peak_reduction_db'] > out['paper_figures']['peak_reduction_db']
