@@ -234,7 +234,8 @@ def test_demo_prints_its_table_and_leaves_summary_plots_and_bags(demo):
     assert proc.stderr == ''  # progress on stdout, nothing else to say
     assert proc.stdout.count('100%') == 4  # identify and time response at each level
     lines = proc.stdout.splitlines()
-    header = next(i for i, line in enumerate(lines) if 'zeta1 = 0.11' in line)
+    header = next(i for i, line in enumerate(lines) if line.lstrip().startswith('zeta1 ='))
+    assert 'zeta1 = 0.11' in lines[header]
     assert 'zeta1 = 0.01' in lines[header]
     assert lines[header + 1].split() == ['hand', 'tuned', 'hand', 'tuned']
     for label in ('identified f1 [Hz]', 'identified zeta1 [-]', 'identified H0 [V/V]',
