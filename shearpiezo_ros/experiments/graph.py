@@ -33,6 +33,10 @@ from shearpiezo_ros.nodes import common, graph_nodes
 # displacement and the sensor charge, which a rig cannot measure).
 RECORDED = (topics.BASE_ACCELERATION, topics.SENSOR_VOLTAGE, topics.TIP_LASER,
             topics.ACTUATOR_COMMAND, topics.ACTUATOR_APPLIED)
+# The bag holds these and every node's parameters (the parameter log: what ran, and each
+# change stamped with the sample it acts from). Recording every topic of the graph costs
+# a third more wall time per run; these are what the analyses and a reader need.
+BAG_TOPICS = (*RECORDED, topics.PARAMETER_LOG)
 RECORDER_NAME = 'experiment_recorder'
 # Their info lines (start, finish, bag closed) would break into the progress bar; warnings
 # and errors still show.
@@ -146,7 +150,7 @@ class ExcitationNode(Node):
         """Nothing to release: the driver's watchdog takes the actuator to 0 V."""
 
 
-def recorder(bag_path, recorded=RECORDED):
+def recorder(bag_path, recorded=BAG_TOPICS):
     """A bag_recorder node writing ``recorded`` to a new bag at ``bag_path`` (MCAP),
     composed in the run's executor; it closes the bag when the graph stops."""
     from shearpiezo_ros.nodes.bag_recorder import BagRecorder
@@ -163,8 +167,8 @@ class LastSamples(Node):
     queued in the other nodes (the tip laser's last reading, for one); bag_recorder's own
     drain ends once no message came for it for a moment, which may be before those
     callbacks ran. Placed just before the recorder, this node's shutdown spins the executor
-    until the recorder holds ``samples`` messages of every topic (or ``timeout_s``), and
-    only when the run completed (a stopped run stops at once).
+    until the recorder holds ``samples`` messages of each of :data:`RECORDED` (or
+    ``timeout_s``), and only when the run completed (a stopped run stops at once).
     """
 
     def __init__(self, recorder, samples, completed, timeout_s=2.0):
@@ -173,12 +177,14 @@ class LastSamples(Node):
         self._recorder, self._samples = recorder, samples
         self._completed, self._timeout_s = completed, timeout_s
 
+    def _fewest(self):
+        return min(self._recorder.writer.counts[t.name] for t in RECORDED)
+
     def on_shutdown(self):
         if not self._completed():
             return
         deadline = STEADY.now().nanoseconds + self._timeout_s * 1e9
-        counts = self._recorder.writer.counts
-        while min(counts.values()) < self._samples and STEADY.now().nanoseconds < deadline:
+        while self._fewest() < self._samples and STEADY.now().nanoseconds < deadline:
             self.executor.spin_once(timeout_sec=0.01)
 
 

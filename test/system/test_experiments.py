@@ -14,7 +14,7 @@ import pytest
 from shearpiezo_ros import topics
 from shearpiezo_ros.bag.reader import open_bag
 from shearpiezo_ros.experiments import summary, time_response
-from shearpiezo_ros.experiments.graph import RECORDED
+from shearpiezo_ros.experiments.graph import BAG_TOPICS
 
 SHEARPIEZO = os.path.join(os.path.dirname(sys.executable), 'shearpiezo')
 SHORT = {
@@ -91,7 +91,8 @@ def test_each_graph_run_leaves_its_bag_in_the_output_directory(results, case):
     for name in BAGS[case]:
         bag = open_bag(out / name)
         assert bag.damage is None
-        assert set(bag.topics) == {t.name for t in RECORDED}
+        assert set(bag.topics) == {t.name for t in BAG_TOPICS}
+        assert bag.topics[topics.PARAMETER_LOG.name].count > 0  # what each node ran with
         # Every sample of the run, the last one too (lockstep: one message per sample).
         tip = bag.scalars(topics.TIP_LASER.name)
         k = tip.stamp_ns / (1e9 / rate)
