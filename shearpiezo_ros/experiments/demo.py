@@ -110,6 +110,8 @@ def run_demo(plan, progress_for, bag_path):
         walls.append(wall)
         if note and note not in notes:
             notes.append(note)
+        notes.append(f'zeta1 = {zeta:g}: ' + drivers.quantisation_note(
+            ident['h0_v_per_v'], plan.identify_amplitude_v))
         result = tuner.tune(plant, ident['f1_hz'], ident['h0_v_per_v'],
                             hand_gain=plan.hand_gain)
         settings = {'paper': result['paper_params'], 'tuned': result['params']}

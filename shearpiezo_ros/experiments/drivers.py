@@ -102,6 +102,14 @@ def _ident_figures(fig):
                          'filter_frequency_hz': p.frequency_hz, 'h0_v_per_v': p.h0}}
 
 
+def quantisation_note(h0_v_per_v, amplitude_v):
+    """How many ADC steps V_s spans at the H0 plateau for an actuator chirp of
+    ``amplitude_v``: few steps, and H0 carries the sensor's quantisation."""
+    steps = abs(h0_v_per_v) * amplitude_v / ADC_STEP_V
+    return (f'V_s at the H0 plateau is {steps:.1f} ADC steps (12 bits, +-10 V): H0 '
+            'carries the quantisation of the sensor')
+
+
 def run_identify(opts, report):
     model = model_only.load(zeta1=opts.zeta1)
     corner = model_only.corner_hz(model)
@@ -123,9 +131,7 @@ def run_identify(opts, report):
     figures.update(measured, sweep_stop_hz=f_stop, wall_s=wall,
                    model=model_figures(model),
                    coherence_min=float(coherence.min()) if coherence.size else None)
-    steps = abs(measured['h0_v_per_v']) * opts.amplitude / ADC_STEP_V
-    notes.append(f'V_s at the H0 plateau is {steps:.1f} ADC steps (12 bits, +-10 V): H0 '
-                 'carries the quantisation of the sensor')
+    notes.append(quantisation_note(measured['h0_v_per_v'], opts.amplitude))
 
     def draw(out):
         models = {'H12 (m/V)': (model_plant.frequencies_hz, model_plant.h12),

@@ -259,6 +259,9 @@ def test_demo_identifies_the_plant_at_both_damping_levels(demo):
     for row in written['rows']:
         assert row['identified']['f1_hz'] == pytest.approx(row['model']['f1_hz'], rel=0.01)
         assert row['identified']['zeta1'] == pytest.approx(row['zeta1'], rel=0.10)
+        # Why H0 is off the model's: V_s spans few ADC steps at the plateau.
+        assert any(n.startswith(f'zeta1 = {row["zeta1"]:g}: V_s at the H0 plateau is')
+                   for n in written['notes'])
     assert 'sweep stops at 800 Hz' in ' '.join(written['notes'])
 
 
