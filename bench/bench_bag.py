@@ -59,33 +59,43 @@ def write_run(path, storage, seconds=60.0):
 
 
 def offline_replay(directory):
+    """Offline replay of a 60 s bag in this process, where its time goes, and the CLI."""
     from shearpiezo_ros.bag import parameters
+    from shearpiezo_ros.bag.mcap_index import Index
     from shearpiezo_ros.bag.reader import open_bag
     from shearpiezo_ros.bag.replay import replay_bag
     path = pathlib.Path(directory) / 'run60'
     started = time.perf_counter()
     n = write_run(path, 'mcap')
     print(f'wrote a 60 s bag ({n} samples, {n * 8.1:.0f} messages) in '
-          f'{time.perf_counter() - started:.1f} s')
-    parts = {}
+          f'{time.perf_counter() - started:.1f} s  [{_load()}]')
     bag = open_bag(path)
-    for name, step in (('open', lambda: open_bag(path)),
-                       ('rosbags: every message', lambda: sum(1 for _ in _all(path))),
-                       ('read V_s + commands', lambda: bag.scalars_many(
-                           ['/sensor/voltage', '/controller/actuator_command'])),
-                       ('parameter log', lambda: parameters.changes(bag))):
-        started = time.perf_counter()
-        step()
-        parts[name] = time.perf_counter() - started
+    names = ['/sensor/voltage', '/controller/actuator_command']
     best = min(_timed(lambda: replay_bag(open_bag(path))) for _ in range(3))
     replay = replay_bag(bag)
     assert replay.first_difference() is None
-    started = time.perf_counter()
-    controller_block(replay.v_s)
-    parts['PPF core (process_block)'] = time.perf_counter() - started
-    print(f'offline replay of 60 s: {best:.2f} s = {60.0 / best:.0f}x real time (best of 3)')
+    parts = {'open (rosbags: topics, counts)': _timed(lambda: open_bag(path)),
+             'read: file + message indexes': _timed(lambda: Index(path / 'run60.mcap'))}
+    parts['decode V_s + commands (numpy)'] = _timed(
+        lambda: bag.scalars_many(names)) - parts['read: file + message indexes']
+    parts['parameter log (rosbags)'] = _timed(lambda: parameters.changes(bag))
+    parts['PPF core (SwitchedPPF.block)'] = _timed(lambda: controller_block(replay.v_s))
+    print(f'offline replay of 60 s in-process: {best:.3f} s = {60.0 / best:.0f}x real time '
+          f'(best of 3)  [{_load()}]')
     for name, seconds in parts.items():
-        print(f'  {name:<26} {seconds:.3f} s')
+        print(f'  {name:<34} {seconds:.3f} s')
+    cli = min(_timed(lambda: subprocess.run([BIN / 'shearpiezo', 'bag', 'replay', path],
+                                            check=True, capture_output=True))
+              for _ in range(2))
+    imports = min(_timed(lambda: subprocess.run(
+        [sys.executable, '-c', 'import shearpiezo_ros.bag.replay'], check=True))
+        for _ in range(2))
+    print(f'`shearpiezo bag replay` of 60 s: {cli:.2f} s wall = {60.0 / cli:.0f}x real time, '
+          f'of which {imports:.2f} s start-up and imports (ppf imports python-control)  '
+          f'[{_load()}]')
+    rosbags_s = _timed(lambda: sum(1 for _ in _all(path)))
+    print(f'  for comparison, rosbags reading every raw message: {rosbags_s:.2f} s '
+          f'({n * 8.1 / rosbags_s:.0f} messages/s)')
     return path
 
 
@@ -104,6 +114,11 @@ def _timed(fn):
     started = time.perf_counter()
     fn()
     return time.perf_counter() - started
+
+
+def _load():
+    """The 1-minute load average, printed beside each figure (the machine is shared)."""
+    return f'load {os.getloadavg()[0]:.2f}'
 
 
 def sizes(directory, mcap_path):

@@ -9,12 +9,12 @@ import numpy as np
 import yaml
 from rosbags.rosbag2 import Reader, ReaderError
 
-from shearpiezo_ros.bag import BagError, mcap_scan
+from shearpiezo_ros.bag import BagError, mcap_index, mcap_scan
 from shearpiezo_ros.bag.store import TYPESTORE
 
 SCALAR_TYPE = 'geometry_msgs/msg/Vector3Stamped'
 CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
-# A Vector3Stamped with an empty frame_id, as the rig's nodes write it (``cdr``): 48 bytes.
+# A Vector3Stamped with an empty frame_id, as the rig's nodes write it (``cdr``): 44 bytes.
 _SCALAR_DTYPE = np.dtype([('cdr', '<u2'), ('options', '<u2'), ('sec', '<i4'),
                           ('nanosec', '<u4'), ('frame_length', '<u4'), ('frame', 'V4'),
                           ('x', '<f8'), ('y', '<f8'), ('z', '<f8')])
@@ -103,10 +103,34 @@ class Bag:
         """{name: :class:`Scalars`} of Vector3Stamped topics ``names``, in one pass."""
         for name in names:
             self.require(name, SCALAR_TYPE)
+        index = self._index()
+        if index is not None:
+            try:
+                return {name: _scalar_rows(index.fixed_size(name, _SCALAR_DTYPE.itemsize)[1])
+                        for name in names}
+            except mcap_index.Unsupported:
+                pass  # another layout: rosbags below, and the general decoder
         return {name: _scalars([data for _, data in rows])
                 for name, rows in self.raw_many(names).items()}
+
+    def _index(self):
+        """The :class:`~shearpiezo_ros.bag.mcap_index.Index` of a whole MCAP bag's file,
+        or None where rosbags must read (sqlite3, a scanned bag, a file it does not take)."""
+        if self.storage != 'mcap' or self._raw is not None:
+            return None
+        try:
+            return mcap_index.Index(_storage_file(self.path))
+        except (mcap_index.Unsupported, OSError, BagError):
+            return None
+
     def log_times(self):
         """{topic: log times [ns, int64]} of every topic, in one pass over the bag."""
+        index = self._index()
+        if index is not None:
+            try:
+                return {name: index.log_times(name) for name in self.topics}
+            except mcap_index.Unsupported:
+                pass
         if self._raw is not None:
             rows = {name: [t for t, _ in self._raw[name]] for name in self.topics}
         else:
@@ -124,15 +148,27 @@ def _scalars(blobs):
     """Scalars from serialized Vector3Stamped messages: vectorised for the rig's own
     layout (empty frame_id, little-endian), message by message otherwise."""
     if all(len(b) == _SCALAR_DTYPE.itemsize for b in blobs):
-        rows = np.frombuffer(b''.join(blobs), dtype=_SCALAR_DTYPE)
-        if np.all(rows['cdr'] == 0x0100) and np.all(rows['frame_length'] == 1):
-            stamps = rows['sec'].astype(np.int64) * 1_000_000_000 + rows['nanosec']
-            return Scalars(stamps, rows['x'].copy(), rows['y'].copy())
+        rows = np.frombuffer(b''.join(blobs), dtype=np.uint8).reshape(
+            len(blobs), _SCALAR_DTYPE.itemsize)
+        try:
+            return _scalar_rows(rows)
+        except mcap_index.Unsupported:
+            pass
     decoded = [TYPESTORE.deserialize_cdr(b, SCALAR_TYPE) for b in blobs]
     return Scalars(
         np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
                   for m in decoded], dtype=np.int64),
         np.array([m.vector.x for m in decoded]), np.array([m.vector.y for m in decoded]))
+
+
+def _scalar_rows(rows):
+    """Scalars from an (n, 44) uint8 array of serialized Vector3Stamped messages in the rig's
+    layout (little-endian CDR, empty frame_id); Unsupported if any is not."""
+    rows = np.ascontiguousarray(rows).view(_SCALAR_DTYPE).reshape(-1)
+    if not (np.all(rows['cdr'] == 0x0100) and np.all(rows['frame_length'] == 1)):
+        raise mcap_index.Unsupported('Vector3Stamped not in the rig\'s layout')
+    stamps = rows['sec'].astype(np.int64) * 1_000_000_000 + rows['nanosec']
+    return Scalars(stamps, rows['x'].copy(), rows['y'].copy())
 
 
 def open_bag(path):

@@ -1,0 +1,116 @@
+"""The numpy reader of whole MCAP files against rosbags, message by message, and its
+fallbacks: whatever it does not take is read by rosbags, with the same result."""
+import numpy as np
+import pytest
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, StoragePlugin, Writer
+from synthetic_bags import CHANGES, simulate, write_bag
+
+from shearpiezo_ros import cdr
+from shearpiezo_ros.bag import ACTUATOR_COMMAND, SENSOR_VOLTAGE, mcap_index
+from shearpiezo_ros.bag.reader import SCALAR_TYPE, open_bag
+from shearpiezo_ros.bag.store import TYPESTORE, BagWriter
+
+
+def rosbags_scalars(path, topic):
+    """(log times, stamps, x, y) of ``topic``, each message decoded by rosbags."""
+    rows = []
+    with Reader(path) as reader:
+        wanted = [c for c in reader.connections if c.topic == topic]
+        for _, t, data in reader.messages(connections=wanted):
+            m = TYPESTORE.deserialize_cdr(data, SCALAR_TYPE)
+            rows.append((t, m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec,
+                         m.vector.x, m.vector.y))
+    return [np.array(c) for c in zip(*rows)]
+
+
+def rosbags_log_times(path):
+    times = {}
+    with Reader(path) as reader:
+        for connection, t, _ in reader.messages():
+            times.setdefault(connection.topic, []).append(t)
+    return times
+
+
+def many_chunks(tmp_path):
+    """About 3 MB (several chunks), with a gain change mid-run."""
+    v_s, commands = simulate(20000, CHANGES)
+    return write_bag(tmp_path / 'run', v_s, commands, CHANGES)
+
+
+def test_scalars_and_log_times_are_what_rosbags_decodes(tmp_path):
+    path = many_chunks(tmp_path)
+    index = mcap_index.Index(path / 'run.mcap')
+    bag = open_bag(path)
+    for topic in (SENSOR_VOLTAGE, ACTUATOR_COMMAND):
+        log, stamps, x, y = rosbags_scalars(path, topic)
+        times, data = index.fixed_size(topic, 44)
+        assert np.array_equal(times, log) and data.shape == (len(log), 44)
+        s = bag.scalars(topic)
+        assert np.array_equal(s.stamp_ns, stamps)
+        assert s.value.view(np.int64).tolist() == x.view(np.int64).tolist()  # bit for bit
+        assert np.array_equal(s.flag, y)
+    expected = rosbags_log_times(path)
+    assert {k: v.tolist() for k, v in bag.log_times().items()} == expected
+
+
+def test_equal_log_times_keep_the_order_of_the_file(tmp_path):
+    """Messages logged at one time (a recorder's unstamped topics) come out as written."""
+    with BagWriter(tmp_path / 'same') as writer:
+        topic = writer.add_topic('/t', SCALAR_TYPE)
+        for k in range(30000):  # several chunks
+            writer.write(topic, k // 1000, cdr.pack_scalar(k, float(k)))
+    s = open_bag(tmp_path / 'same').scalars('/t')
+    assert s.value.tolist() == [float(k) for k in range(30000)]
+
+
+def test_a_compressed_bag_is_left_to_rosbags_with_the_same_values(tmp_path):
+    path = tmp_path / 'zstd'
+    writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+    writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+    with writer:
+        topic = writer.add_connection(SENSOR_VOLTAGE, SCALAR_TYPE, typestore=TYPESTORE)
+        for k in range(100):
+            writer.write(topic, k, cdr.pack_scalar(k, k * 0.5))
+    with pytest.raises(mcap_index.Unsupported, match='compression'):
+        mcap_index.Index(path / 'zstd.mcap')
+    assert open_bag(path).scalars(SENSOR_VOLTAGE).value.tolist() == [k * 0.5 for k in range(100)]
+
+
+def test_a_foreign_vector3stamped_layout_is_decoded_message_by_message(tmp_path):
+    """A frame_id makes the messages longer than the rig's 44 bytes."""
+    t = TYPESTORE.types
+    with BagWriter(tmp_path / 'framed') as writer:
+        topic = writer.add_topic(SENSOR_VOLTAGE, SCALAR_TYPE)
+        for k in range(50):
+            msg = t[SCALAR_TYPE](
+                header=t['std_msgs/msg/Header'](stamp=t['builtin_interfaces/msg/Time'](
+                    sec=k, nanosec=7), frame_id='sensor_link'),
+                vector=t['geometry_msgs/msg/Vector3'](x=k * 0.25, y=1.0, z=0.0))
+            writer.write(topic, k, TYPESTORE.serialize_cdr(msg, SCALAR_TYPE))
+    index = mcap_index.Index(tmp_path / 'framed' / 'framed.mcap')
+    with pytest.raises(mcap_index.Unsupported, match='do not match the index'):
+        index.fixed_size(SENSOR_VOLTAGE, 44)
+    s = open_bag(tmp_path / 'framed').scalars(SENSOR_VOLTAGE)
+    assert s.stamp_ns.tolist() == [k * 1_000_000_000 + 7 for k in range(50)]
+    assert s.value.tolist() == [k * 0.25 for k in range(50)] and s.flag.tolist() == [1.0] * 50
+
+
+def test_a_record_that_is_not_where_its_index_says_is_not_taken(tmp_path):
+    path = many_chunks(tmp_path)
+    mcap = path / 'run.mcap'
+    index = mcap_index.Index(mcap)
+    _, offsets = index._indexed(SENSOR_VOLTAGE)
+    data = bytearray(mcap.read_bytes())
+    data[offsets[5] + 9] ^= 0xFF  # the channel id of one message record
+    mcap.write_bytes(bytes(data))
+    with pytest.raises(mcap_index.Unsupported, match='do not match the index'):
+        mcap_index.Index(mcap).fixed_size(SENSOR_VOLTAGE, 44)
+
+
+def test_a_file_without_its_summary_is_not_taken(tmp_path):
+    path = many_chunks(tmp_path)
+    mcap = path / 'run.mcap'
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[:len(data) // 2])
+    with pytest.raises(mcap_index.Unsupported):
+        mcap_index.Index(mcap)
