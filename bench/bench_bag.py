@@ -1,13 +1,16 @@
 """Bags, measured in one run (figures printed; nothing is asserted).
 
 * offline replay of a 60 s, 2 kHz bag holding every topic the recorder writes: speed as a
-  multiple of real time, and where the time goes (reading V_s, reading the commands, the
-  parameter log, the PPF core);
+  multiple of real time in this process and through `shearpiezo bag replay`, and where the
+  time goes (opening, reading the file and its message indexes, decoding V_s and the
+  commands, the parameter log, the PPF core);
 * bag size per simulated minute, MCAP and sqlite3;
 * the recorder at the graph's lockstep rate, five processes and --composed: messages lost
-  per topic against the sample count, and the recorder's CPU time.
-Run as `make bench` (or alone: .venv/bin/python bench/bench_bag.py [--no-graph]) inside a
-loopback-only network namespace; DDS stays on loopback.
+  per topic against the sample count, where the missing samples are, and the recorder's CPU
+  seconds per simulated second (10 s runs; 4 s with --quick or BENCH_QUICK=1).
+The machine's load average is printed beside each figure. Run as `make bench` (or alone:
+.venv/bin/python bench/bench_bag.py [--no-graph] [--quick]) inside a loopback-only network
+namespace; DDS stays on loopback.
 """
 import os
 import pathlib
@@ -24,6 +27,7 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 200))
 BIN = pathlib.Path(sys.executable).parent
 RATE_HZ, PERIOD_NS = 2000.0, 500_000
+QUICK = bool(os.environ.get('BENCH_QUICK')) or '--quick' in sys.argv
 INITIAL = {'enabled': True, 'gain': 0.3, 'damping': 0.3, 'frequency_hz': 29.5,
            'h0': -3.6e-5, 'sample_rate_hz': RATE_HZ, 'output_limit_v': 200.0}
 SCALAR_TOPICS = ('/beam/sensor_charge', '/beam/base_acceleration', '/beam/tip_displacement',
@@ -134,7 +138,9 @@ def _size(path):
 
 
 def recorder_at_lockstep(directory, composed, duration_s=10.0):
-    """Run the graph in lockstep with the recorder; count what the bag holds."""
+    """Run the graph in lockstep with a recorder process; count what the bag holds against
+    the sample count, find where the missing samples are, and the recorder's CPU time
+    (every thread of its process, from when it has subscribed to when the bag is closed)."""
     from shearpiezo_ros import paths
     from shearpiezo_ros.bag.reader import open_bag
     config = yaml.safe_load(paths.config_path('sim_rig.yaml').read_text())
@@ -144,28 +150,60 @@ def recorder_at_lockstep(directory, composed, duration_s=10.0):
     config_path.write_text(yaml.safe_dump(config))
     out = pathlib.Path(directory) / f'lockstep{"_composed" if composed else ""}'
     recorder = subprocess.Popen([BIN / 'bag_recorder', '--ros-args', '-p', f'output:={out}'],
-                                start_new_session=True)
+                                start_new_session=True, stderr=subprocess.PIPE, text=True)
+    for line in recorder.stderr:  # its subscriptions exist once it says so
+        if 'recording' in line:
+            break
+    cpu_start_s = _cpu_s(recorder.pid)
     graph = subprocess.run([BIN / 'shearpiezo', 'graph', 'up', '--lockstep', '--duration',
                             str(duration_s), '--config', config_path,
                             *(['--composed'] if composed else [])],
                            capture_output=True, text=True, timeout=600)
-    cpu_s = _cpu_s(recorder.pid)
     os.killpg(recorder.pid, signal.SIGINT)
+    closing = recorder.stderr.read()
+    cpu_s = _cpu_s(recorder.pid, exited=True) - cpu_start_s
     recorder.wait(timeout=60)
     line = [x for x in (graph.stderr + graph.stdout).splitlines() if 'finished:' in x]
     samples = int(duration_s * RATE_HZ)
-    counts = {name: info.count for name, info in open_bag(out).topics.items()}
+    bag = open_bag(out)
+    counts = {name: info.count for name, info in bag.topics.items()}
     lost = {name: samples - counts.get(name, 0)
             for name in ('/daq/sample_clock', *SCALAR_TOPICS)}
     print(f'recorder, lockstep {"composed" if composed else "five processes"} '
-          f'{duration_s:.0f} s: {line[-1].split("finished: ")[-1] if line else "?"}')
+          f'{duration_s:.0f} s: {line[-1].split("finished: ")[-1] if line else "?"}  '
+          f'[{_load()}]')
     print(f'  lost per topic: {lost}; /clock {samples // 10 - counts.get("/clock", 0)}')
-    print(f'  recorder CPU {cpu_s:.1f} s for {sum(counts.values())} messages')
+    print(f'  where /sensor/voltage lacks samples: {_gaps(bag, samples)}')
+    print(f'  recorder CPU {cpu_s:.2f} s = {cpu_s / duration_s:.2f} CPU s per simulated s, '
+          f'{1e6 * cpu_s / max(sum(counts.values()), 1):.0f} us a message '
+          f'({sum(counts.values())} messages)')
+    if 'closed' not in closing:
+        print(f'  the recorder did not close its bag: {closing.strip()[-300:]}')
 
 
-def _cpu_s(pid):
+def _gaps(bag, samples):
+    """Runs of missing samples of /sensor/voltage: '(first sample, length), ...'."""
+    k = bag.scalars('/sensor/voltage').stamp_ns // PERIOD_NS
+    missing = np.setdiff1d(np.arange(samples), k - (k.min() if len(k) else 0))
+    if not len(missing):
+        return 'none'
+    runs = np.split(missing, np.where(np.diff(missing) != 1)[0] + 1)
+    return ', '.join(f'({int(r[0])}, {len(r)})' for r in runs[:8]) + (
+        f' and {len(runs) - 8} more runs' if len(runs) > 8 else '')
+
+
+def _cpu_s(pid, exited=False):
+    """User + system CPU seconds of process ``pid`` (all its threads) so far; ``exited``:
+    wait until it has exited (the figures are read before it is reaped)."""
+    if exited:
+        while _state(pid) not in ('Z', 'X'):
+            time.sleep(0.02)
     fields = pathlib.Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def _state(pid):
+    return pathlib.Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0]
 
 
 def main():
@@ -174,7 +212,7 @@ def main():
         sizes(directory, mcap_path)
         if '--no-graph' not in sys.argv:
             for composed in (False, True):
-                recorder_at_lockstep(directory, composed)
+                recorder_at_lockstep(directory, composed, 4.0 if QUICK else 10.0)
 
 
 if __name__ == '__main__':
