@@ -63,7 +63,10 @@ def scan(path):
             break
         offset = end
     else:
-        result.damage = f'ends at byte {len(data)} without a footer (no damaged record)'
+        after = ('no message' if result.last_time_ns is None
+                 else f'nothing after log time {result.last_time_ns * 1e-9:.6f} s')
+        result.damage = f'ends at byte {len(data)} without a footer (no damaged record; ' \
+            f'{after})'
     return result
 
 

@@ -1,8 +1,10 @@
 """Opening a bag for reading: a whole bag through rosbags, a damaged MCAP through
 ``mcap_scan``, and one clear :class:`BagError` for anything else.
 """
+import contextlib
 import dataclasses
 import pathlib
+import sqlite3
 import struct
 
 import numpy as np
@@ -234,7 +236,7 @@ def _open_whole(path, storage, version):
 
 def _open_scanned(path, storage_file, version):
     if storage_file.suffix != '.mcap':
-        raise BagError(f'{path}: no metadata.yaml; a sqlite3 bag cannot be read without it')
+        raise _unclosed_sqlite(path, storage_file)
     try:
         found = mcap_scan.scan(storage_file)
     except (mcap_scan.Damaged, OSError) as error:
@@ -250,3 +252,37 @@ def _open_scanned(path, storage_file, version):
     if damage is None and version is None:
         damage = 'no metadata.yaml (the recorder did not close the bag)'
     return Bag(path, 'mcap', version, topics, damage=damage, raw=raw)
+
+
+def _unclosed_sqlite(path, storage_file):
+    """The BagError for a sqlite3 bag without metadata.yaml, saying what it holds.
+
+    rosbags' sqlite3 writer keeps a whole recording in one transaction, committed when the
+    bag is closed: a recorder killed before that leaves a file with its tables and no
+    committed message (and a -journal file with the transaction, which a reader opening the
+    file read-only cannot roll back: nothing is changed here).
+    """
+    head = f'{path}: no metadata.yaml: this sqlite3 bag was never closed (was its recorder ' \
+        'killed?)'
+    journal = storage_file.with_name(storage_file.name + '-journal')
+    committed = None if journal.exists() else _committed_messages(storage_file)
+    if journal.exists() or committed == 0:
+        where = f'{journal.name} holds the uncommitted transaction' if journal.exists() \
+            else 'none is committed'
+        return BagError(f'{head}; the sqlite3 writer commits messages only when it closes the '
+                        f'bag, so it holds no message ({where}); --storage mcap keeps the '
+                        'whole chunks of a recording that is killed')
+    if committed is None:
+        return BagError(f'{head}; {storage_file.name} is not a readable sqlite3 bag either')
+    return BagError(f'{head}; it holds {committed} committed messages, which this reader '
+                    'does not read without metadata.yaml')
+
+
+def _committed_messages(storage_file):
+    """How many messages the sqlite3 file holds, read-only; None if it cannot say."""
+    try:
+        with contextlib.closing(sqlite3.connect(f'file:{storage_file}?mode=ro', uri=True)) \
+                as connection:
+            return connection.execute('SELECT count(*) FROM messages').fetchone()[0]
+    except sqlite3.Error:
+        return None

@@ -1,4 +1,6 @@
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -117,3 +119,40 @@ def test_messages_after_close_are_dropped_and_the_bag_stays_whole(tmp_path):
     writer.write(topic, 1, cdr.pack_clock(1))
     writer.close()
     assert open_bag(tmp_path / 'b').topics['/daq/sample_clock'].count == 1
+
+
+KILLED_SQLITE_WRITER = '''
+import os, signal, sys
+from shearpiezo_ros import cdr
+from shearpiezo_ros.bag.store import BagWriter
+writer = BagWriter(sys.argv[1], 'sqlite3')
+topic = writer.add_topic('/sensor/voltage', 'geometry_msgs/msg/Vector3Stamped')
+for k in range(100000):
+    writer.write(topic, k * 500_000, cdr.pack_scalar(k * 500_000, 1.0))
+os.kill(os.getpid(), signal.SIGKILL)
+'''
+
+
+def test_a_killed_sqlite3_recording_says_that_nothing_was_committed(tmp_path):
+    path = tmp_path / 'killed'
+    subprocess.run([sys.executable, '-c', KILLED_SQLITE_WRITER, str(path)])
+    before = {p.name: p.read_bytes() for p in path.iterdir()}
+    with pytest.raises(BagError) as error:
+        open_bag(path)
+    assert str(error.value).startswith(f'{path}: no metadata.yaml: this sqlite3 bag was never '
+                                       'closed')
+    assert 'commits messages only when it closes the bag, so it holds no message ' \
+        '(killed.db3-journal holds the uncommitted transaction)' in str(error.value)
+    assert {p.name: p.read_bytes() for p in path.iterdir()} == before  # nothing rolled back
+
+
+def test_a_sqlite3_bag_without_its_metadata_says_what_it_holds(tmp_path):
+    v_s, commands = simulate(200, {})
+    path = write_bag(tmp_path / 'run', v_s, commands, {}, storage='sqlite3')
+    (path / 'metadata.yaml').unlink()
+    with pytest.raises(BagError, match='it holds 601 committed messages, which this reader '
+                       'does not read without metadata.yaml'):
+        open_bag(path)
+    (path / 'run.db3').write_bytes(b'garbage' * 100)
+    with pytest.raises(BagError, match='run.db3 is not a readable sqlite3 bag either'):
+        open_bag(path)
