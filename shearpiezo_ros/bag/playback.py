@@ -2,7 +2,7 @@
 and the waits of lockstep playback."""
 import heapq
 
-from shearpiezo_ros.bag import ACTUATOR_COMMAND, SENSOR_VOLTAGE, parameters
+from shearpiezo_ros.bag import ACTUATOR_COMMAND, SENSOR_VOLTAGE, BagError, parameters
 from shearpiezo_ros.bag.reader import SCALAR_TYPE
 
 LOCKSTEP_INPUT, LOCKSTEP_ANSWER = SENSOR_VOLTAGE, ACTUATOR_COMMAND
@@ -35,6 +35,15 @@ def lockstep_changes(bag, nodes):
     return at, initial
 
 
-def check_lockstep(bag):
-    """The bag can drive a live controller sample by sample."""
+def check_lockstep(bag, names):
+    """The bag can drive a live controller sample by sample: the chosen topics ``names``
+    include the samples that set the pace (the others go along with them), and not the
+    answers, which the live controller sends (a second source of commands)."""
     bag.require(LOCKSTEP_INPUT, SCALAR_TYPE)
+    if LOCKSTEP_INPUT not in names:
+        raise BagError(f'lockstep playback sends {LOCKSTEP_INPUT} sample by sample, each when '
+                       'the controller has answered the previous one: the topics must include '
+                       f'it (given: {", ".join(names)})')
+    if LOCKSTEP_ANSWER in names:
+        raise BagError(f'lockstep playback takes {LOCKSTEP_ANSWER} from the live controller; '
+                       'it does not also play the recorded one')

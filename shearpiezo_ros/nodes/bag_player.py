@@ -47,6 +47,8 @@ class BagPlayer(RigNode):
             self.get_logger().warn(f'{self.bag.path}: {self.bag.damage}')
         names = [n.strip() for n in v['topics'].split(',') if n.strip()] or (
             [playback.LOCKSTEP_INPUT] if v['lockstep'] else sorted(self.bag.topics))
+        if v['lockstep']:
+            playback.check_lockstep(self.bag, names)
         self.messages = playback.schedule(self.bag, names)
         if not self.messages:
             raise BagError(f'{self.bag.path}: no message on {", ".join(names)}')
@@ -55,7 +57,6 @@ class BagPlayer(RigNode):
         self.index = 0
         self.sent = 0
         if v['lockstep']:
-            playback.check_lockstep(self.bag)
             nodes = [n.strip() for n in v['parameter_nodes'].split(',') if n.strip()]
             self.changes, initial = playback.lockstep_changes(self.bag, nodes)
             self.waiting_for = None  # the stamp of the sample whose answer is awaited

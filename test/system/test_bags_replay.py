@@ -3,6 +3,8 @@ commands must equal the recorded ones bit for bit."""
 import pathlib
 import time
 
+import pytest
+
 from harness.processes import wait_until
 from shearpiezo_ros import paths, topics
 from shearpiezo_ros.bag import ACTUATOR_COMMAND
@@ -11,24 +13,21 @@ from shearpiezo_ros.bag.reader import open_bag
 SHIPPED = pathlib.Path(__file__).resolve().parents[1] / 'data' / 'ppf_gain_step'
 
 
-def test_a_live_controller_fed_the_bag_in_lockstep_sends_the_recorded_commands(
-        processes, probe_node, tmp_path):
-    """The live commands are recorded by bag_recorder (the probe is too slow for the
-    lockstep rate) and compared with the bag's, sample by sample."""
-    recorder = processes.start('bag_recorder', '--ros-args', '-p', f'output:={tmp_path / "live"}',
-                               '-p', f'topics:={topics.ACTUATOR_COMMAND.name}')
+def recorder_and_controller(processes, probe, output, names):
+    """A recorder of topics ``names`` and a live ppf_controller, matched."""
+    recorder = processes.start('bag_recorder', '--ros-args', '-p', f'output:={output}',
+                               '-p', f'topics:={",".join(names)}')
     processes.start('ppf_controller', '--ros-args', '--params-file',
                     str(paths.config_path('sim_rig.yaml')))  # gain 0.3, disabled: the bag sets
-    wait_until(lambda: probe_node.count_publishers(topics.ACTUATOR_COMMAND.name) > 0 and
-               probe_node.count_subscribers(topics.ACTUATOR_COMMAND.name) > 0, 20,
+    wait_until(lambda: probe.count_publishers(topics.ACTUATOR_COMMAND.name) > 0 and
+               all(probe.count_subscribers(name) > 0 for name in names), 20,
                what='the controller and the recorder')
     time.sleep(0.5)  # the recorder's match
-    player = processes.start('bag_player', '--ros-args', '-p', f'bag:={SHIPPED}',
-                             '-p', 'lockstep:=true')
-    player.wait(timeout=120)
-    assert player.returncode == 0, processes.log(player)
-    processes.stop(recorder)
-    answers = open_bag(tmp_path / 'live').scalars(ACTUATOR_COMMAND)
+    return recorder
+
+
+def assert_live_commands_are_the_recorded(live_bag):
+    answers = open_bag(live_bag).scalars(ACTUATOR_COMMAND)
     live = dict(zip(answers.stamp_ns.tolist(), answers.value.tolist()))
     recorded = open_bag(SHIPPED).scalars(ACTUATOR_COMMAND)
     assert len(live) == len(recorded.stamp_ns) == 3000
@@ -36,6 +35,53 @@ def test_a_live_controller_fed_the_bag_in_lockstep_sends_the_recorded_commands(
                                                                 recorded.value)
                  if live.get(int(s)) != v]
     assert not differing, differing[:3]
+
+
+def test_a_live_controller_fed_the_bag_in_lockstep_sends_the_recorded_commands(
+        processes, probe_node, tmp_path):
+    """The live commands are recorded by bag_recorder (the probe is too slow for the
+    lockstep rate) and compared with the bag's, sample by sample."""
+    recorder = recorder_and_controller(processes, probe_node, tmp_path / 'live',
+                                       [topics.ACTUATOR_COMMAND.name])
+    player = processes.start('bag_player', '--ros-args', '-p', f'bag:={SHIPPED}',
+                             '-p', 'lockstep:=true')
+    player.wait(timeout=120)
+    assert player.returncode == 0, processes.log(player)
+    processes.stop(recorder)
+    assert_live_commands_are_the_recorded(tmp_path / 'live')
+
+
+def test_bag_play_lockstep_sends_the_other_chosen_topics_along_with_each_sample(
+        processes, probe_node, tmp_path):
+    """`shearpiezo bag play --lockstep --topics /sensor/voltage /laser/tip_displacement`:
+    the controller paces the voltage samples and answers as recorded; every laser sample
+    is republished, with its stamp and value."""
+    recorder = recorder_and_controller(processes, probe_node, tmp_path / 'live',
+                                       [topics.ACTUATOR_COMMAND.name, topics.TIP_LASER.name])
+    player = processes.start('shearpiezo', 'bag', 'play', str(SHIPPED), '--lockstep',
+                             '--topics', topics.SENSOR_VOLTAGE.name, topics.TIP_LASER.name,
+                             '--wait-for', 'bag_recorder')
+    player.wait(timeout=120)
+    assert player.returncode == 0, processes.log(player)
+    processes.stop(recorder)
+    assert_live_commands_are_the_recorded(tmp_path / 'live')
+    original = open_bag(SHIPPED).scalars(topics.TIP_LASER.name)
+    replayed = open_bag(tmp_path / 'live').scalars(topics.TIP_LASER.name)
+    assert replayed.stamp_ns.tolist() == original.stamp_ns.tolist()
+    assert replayed.value.tolist() == original.value.tolist()
+
+
+@pytest.mark.parametrize('chosen, words', [
+    ([topics.TIP_LASER.name], 'the topics must include it'),
+    ([topics.SENSOR_VOLTAGE.name, topics.ACTUATOR_COMMAND.name], 'from the live controller'),
+])
+def test_bag_play_lockstep_refuses_topics_it_cannot_pace_in_one_line(processes, chosen, words):
+    player = processes.start('shearpiezo', 'bag', 'play', str(SHIPPED), '--lockstep',
+                             '--topics', *chosen)
+    player.wait(timeout=60)
+    lines = processes.log(player).strip().splitlines()
+    assert player.returncode == 2 and len(lines) == 1 and words in lines[0], lines
+    assert lines[0].startswith('shearpiezo bag play: error: lockstep playback'), lines
 
 
 def test_timed_playback_republishes_every_message_with_its_timing_and_a_clock(
