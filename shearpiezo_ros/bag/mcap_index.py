@@ -34,7 +34,8 @@ class Unsupported(ValueError):
 
 
 class Index:
-    """The message indexes of the whole MCAP file at ``path`` (read into memory once).
+    """The message indexes of the whole MCAP file at ``path`` (mapped into memory: only the
+    pages read are loaded, and a long bag need not fit in memory).
 
     Raises
     ------
@@ -44,7 +45,10 @@ class Index:
 
     def __init__(self, path):
         self.path = pathlib.Path(path)
-        self.data = np.frombuffer(self.path.read_bytes(), dtype=np.uint8)
+        try:
+            self.data = np.memmap(self.path, dtype=np.uint8, mode='r')
+        except ValueError as error:  # an empty file cannot be mapped
+            raise Unsupported(f'{self.path}: {error}') from None
         self.channels = {}  # topic -> [channel id, ...], from the summary section
         self._entries = {}  # channel id -> [(log times, absolute file offsets), ...]
         try:
@@ -108,7 +112,7 @@ class Index:
         width = _MESSAGE_HEAD.itemsize + (size or 0)
         rows = self._records(offsets, width)
         heads = np.ascontiguousarray(rows[:, :_MESSAGE_HEAD.itemsize]).view(_MESSAGE_HEAD)[:, 0]
-        ok = (heads['op'] == OP_MESSAGE) & np.isin(heads['channel'], self.channels[topic]) \
+        ok = (heads['op'] == OP_MESSAGE) & np.isin(heads['channel'], self.channels.get(topic, [])) \
             & (heads['log_time'].astype(np.int64) == times)
         if size is not None:
             ok &= heads['length'] == _MESSAGE_HEAD.itemsize - 9 + size

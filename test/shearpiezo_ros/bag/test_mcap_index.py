@@ -114,3 +114,9 @@ def test_a_file_without_its_summary_is_not_taken(tmp_path):
     mcap.write_bytes(data[:len(data) // 2])
     with pytest.raises(mcap_index.Unsupported):
         mcap_index.Index(mcap)
+
+
+def test_an_empty_file_is_not_taken(tmp_path):
+    (tmp_path / 'empty.mcap').write_bytes(b'')
+    with pytest.raises(mcap_index.Unsupported):
+        mcap_index.Index(tmp_path / 'empty.mcap')
