@@ -71,6 +71,10 @@ DIAGNOSTICS = Topic('/diagnostics', DiagnosticArray, STATUS_QOS, '-',
 PARAMETER_LOG = Topic('/rig/parameter_log', ParameterEvent, PARAMETER_LOG_QOS, '-',
                       'each node\'s parameters: all at start (new_parameters, stamp 0), '
                       'then each accepted change stamped with the sample it acts from')
+# A recorder's acknowledgement (not a topic of the run: bags do not hold it).
+RECORDER_PROGRESS = Topic('/bag_recorder/progress', Clock, CONTROL_QOS, 's',
+                          'the latest sample stamp a bag recorder has written, every few '
+                          'samples: lockstep sim_node keeps at most a few dozen samples ahead')
 # ROS's own topics that a bag of a run holds too (every node publishes them).
 PARAMETER_EVENTS = Topic('/parameter_events', ParameterEvent, qos_profile_parameter_events, '-',
                          'rclpy parameter changes, stamped with the node clock')

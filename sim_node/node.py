@@ -98,7 +98,10 @@ class SimNode(RigNode):
         self.sample_publishers = [p for p in self.publishers
                                   if p.topic_name in {t.name for t in SAMPLE_TOPICS}]
         self.applied_sub = self.subscribe_scalar(topics.ACTUATOR_APPLIED, self._on_applied)
+        self.recorded_ns, self.recorder_paced, self._held, self._finishing = 0, False, False, False
+        self._recorder_heard_s = -math.inf
         if self.lockstep:
+            self.subscribe_clock(topics.RECORDER_PROGRESS, self._on_recorded)
             self.steady_timer(min(v['lockstep_timeout_s'] / 4, 0.05), self._lockstep_watch)
         else:
             self.steady_timer(1.0 / v['sample_rate_hz'], self._realtime_tick)
@@ -128,7 +131,8 @@ class SimNode(RigNode):
         """
         complete = all(self.count_publishers(t.name) and self.count_subscribers(t.name)
                        for t in LOOP_TOPICS) and \
-            self.subscribers_ready(self.sample_publishers, self.wait_for)
+            self.subscribers_ready(self.sample_publishers, self.wait_for) and \
+            self._recorder_ready()
         if not complete:
             self._ready_since = None
         elif self._ready_since is None:
@@ -167,12 +171,19 @@ class SimNode(RigNode):
         if self._observed_k != served.k:
             self._publish_observations(served)
         if finished:
-            wall_s = time.monotonic() - self._started_at
-            self.get_logger().info(
-                f'finished: {self.rig.k} samples in {wall_s:.3f} s wall '
-                f'({self.rig.k / wall_s:.0f} samples/s), {self.deadline_misses} deadline misses')
-            self._report_misses()
-            self.finished.set_result(True)
+            self._finish()
+
+    def _finish(self):
+        """End the run once an acknowledging recorder has written its last sample."""
+        self._finishing = not self._recorded((self.rig.k - 1) * self.period_ns)
+        if self._finishing:
+            return
+        wall_s = time.monotonic() - self._started_at
+        self.get_logger().info(
+            f'finished: {self.rig.k} samples in {wall_s:.3f} s wall '
+            f'({self.rig.k / wall_s:.0f} samples/s), {self.deadline_misses} deadline misses')
+        self._report_misses()
+        self.finished.set_result(True)
 
     def _on_applied(self, stamp_ns, applied_v, _):
         self.daq.write(applied_v)
@@ -182,18 +193,52 @@ class SimNode(RigNode):
         self.latency.add(time.monotonic() - self._sent_at)
         if not self.lockstep:
             self._publish_observations(self._sample)  # in the time left before the tick
-        elif not self.finished.done():
+        elif not self.finished.done() and not self._finishing:
+            self._held = not self._recorded((self.rig.k - RECORDER_WINDOW) * self.period_ns)
+            if not self._held:
+                self._advance()
+
+    def _recorded(self, stamp_ns):
+        """No recorder acknowledges (decided at the start), or it has written every
+        per-sample topic up to the sample stamped ``stamp_ns``."""
+        return not self.recorder_paced or self.recorded_ns >= stamp_ns
+
+    def _recorder_ready(self):
+        """No acknowledging recorder, or it says (until the first sample, every 0.1 s) that
+        every publisher of the per-sample topics is matched to it."""
+        return not self.count_publishers(topics.RECORDER_PROGRESS.name) or \
+            time.monotonic() - self._recorder_heard_s < 0.5
+
+    def _on_recorded(self, stamp_ns):
+        self._recorder_heard_s = time.monotonic()
+        self.recorded_ns = max(self.recorded_ns, stamp_ns)
+        if self._finishing:
+            self._finish()
+        elif self._held and self._recorded((self.rig.k - RECORDER_WINDOW) * self.period_ns):
+            self._held = False
             self._advance()
 
     def _start_if_ready(self):
         if self._sent_at is None and self._graph_ready():
             self._started_at = time.monotonic()
+            self.recorder_paced = self.lockstep and \
+                self.count_publishers(topics.RECORDER_PROGRESS.name) > 0
             self._publish_sample()
         return self._sent_at is not None
 
     def _lockstep_watch(self):
-        if self._start_if_ready() and not self.finished.done() and \
-                time.monotonic() - self._sent_at > self.timeout_s:
+        if not self._start_if_ready() or self.finished.done():
+            return
+        waited_s = time.monotonic() - self._sent_at
+        if (self._held or self._finishing) and waited_s > RECORDER_PATIENCE_S:
+            self._held = self.recorder_paced = False  # a recorder must not stall the run
+            self.get_logger().warn(f'the bag recorder has not acknowledged for '
+                                   f'{RECORDER_PATIENCE_S} s: going on without waiting for it')
+            if self._finishing:
+                self._finish()
+            else:
+                self._advance()
+        elif not self._held and not self._finishing and waited_s > self.timeout_s:
             self._advance()
 
     def _realtime_tick(self):
@@ -238,6 +283,16 @@ class SimNode(RigNode):
                     f'misses of {self.rig.k}', values)
         level = DiagnosticStatus.WARN if self.deadline_misses else DiagnosticStatus.OK
         return level, f'{self.deadline_misses} deadline misses', values
+
+
+# An acknowledging recorder (started before the run) paces lockstep: sim_node stays at most
+# this many samples ahead of what it has written, well inside the publishers' histories
+# (CONTROL_QOS depth 100) and the recorder's shared-memory queue, so a recorder that stalls
+# pauses the run and loses nothing.
+RECORDER_WINDOW = 10
+# A sample the recorder's DDS reader missed (its process stalled) is sent again at the
+# publisher's next heartbeat, which can take seconds: the run waits that long for it.
+RECORDER_PATIENCE_S = 10.0
 
 
 def _load(model_file):

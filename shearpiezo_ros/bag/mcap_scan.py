@@ -43,6 +43,8 @@ class Scan:
 def scan(path):
     """Read every whole record of the MCAP file at ``path``; see :class:`Scan`."""
     data = memoryview(open(path, 'rb').read())
+    if not data:
+        raise Damaged(f'{path}: empty (a recorder stopped before it wrote its first chunk)')
     if bytes(data[:8]) != MAGIC:
         raise Damaged(f'{path}: not an MCAP file (no MCAP magic at its start)')
     result, schemas, offset = Scan(), {}, 8

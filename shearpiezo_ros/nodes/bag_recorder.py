@@ -15,7 +15,7 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, \
 
 from rclpy.qos import HistoryPolicy, QoSProfile
 
-from shearpiezo_ros import topics
+from shearpiezo_ros import cdr, topics
 from shearpiezo_ros.bag import BagError
 from shearpiezo_ros.bag.store import BagWriter
 from shearpiezo_ros.nodes.common import RigNode, main_for
@@ -26,6 +26,7 @@ SAMPLE_STAMPED = {topics.CLOCK.name, topics.SAMPLE_CLOCK.name, topics.PARAMETER_
                   *(t.name for t in topics.ALL_TOPICS if t.type.__name__ == 'Vector3Stamped')}
 _STAMP = struct.Struct('<iI')
 HISTORY_DEPTH = 20000  # samples per topic: 10 s at 2 kHz
+READY_EVERY_S = 0.1  # before the first sample: how often to say that all is matched
 DRAIN_S, QUIET_S = 10.0, 0.05  # at stop: take queued messages until none came for QUIET_S
 
 
@@ -49,17 +50,31 @@ class BagRecorder(RigNode):
         self.duration_ns = int(v['duration_s'] * 1e9)
         self.first_ns = None
         self.latest_ns = 0
-        self._subscriptions = [self._record(topic) for topic in chosen]
+        # What lockstep sim_node waits for: the sample up to which every per-sample topic is
+        # written (not /clock, sent every few samples; not the parameter log, whose stamps
+        # may be a node's own clock).
+        paced = [t for t in chosen if t.name in SAMPLE_STAMPED - {topics.CLOCK.name,
+                                                                  topics.PARAMETER_LOG.name}]
+        self.progress = self.publisher(topics.RECORDER_PROGRESS) if paced else None
+        self.written_ns, self.acknowledged_ns = {}, -1  # latest stamp per paced topic
+        self._subscriptions = [self._record(topic, topic in paced) for topic in chosen]
+        self._paced_subscriptions = [s for s, t in zip(self._subscriptions, chosen)
+                                     if t in paced]
+        if paced:
+            self.steady_timer(READY_EVERY_S, self._say_ready)
         self.get_logger().info(f'recording {len(chosen)} topics to {self.writer.path}')
 
-    def _record(self, topic):
+    def _record(self, topic, paced):
         connection = self.writer.add_topic(topic.name, _msgtype(topic.type), [_qos(topic.qos)])
-        write = self.writer.write
+        write, written = self.writer.write, self.written_ns
         if topic.name in SAMPLE_STAMPED:
             def receive(data):
                 sec, nanosec = _STAMP.unpack_from(data, 4)
                 t = sec * 1_000_000_000 + nanosec
                 write(connection, t, data)
+                if paced:
+                    written[topic.name] = t
+                    self._acknowledge()
                 if t > self.latest_ns:
                     self._advance(t)
         else:
@@ -67,6 +82,24 @@ class BagRecorder(RigNode):
                 write(connection, self.latest_ns, data)
         return self.create_subscription(topic.type, topic.name, receive, _deep(topic.qos),
                                         raw=True)
+
+    def _acknowledge(self):
+        """Tell lockstep sim_node each sample up to which every per-sample topic is written,
+        so that it never runs further ahead than the publishers' histories hold (a recorder
+        stalled on a loaded machine then pauses the run instead of losing samples)."""
+        written_ns = min(self.written_ns.values())
+        if written_ns > self.acknowledged_ns:
+            self.acknowledged_ns = written_ns
+            self.progress.publish(cdr.pack_clock(written_ns))
+
+    def _say_ready(self):
+        """Until the first sample: acknowledge 'nothing yet' while every publisher of the
+        per-sample topics is matched to this recorder; lockstep sim_node starts only then
+        (a sample published before its match would be lost to the bag)."""
+        if self.acknowledged_ns < 0 and all(
+                s.get_publisher_count() >= self.count_publishers(s.topic_name)
+                for s in self._paced_subscriptions):
+            self.progress.publish(cdr.pack_clock(0))
 
     def _advance(self, t_ns):
         self.latest_ns = t_ns

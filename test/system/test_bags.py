@@ -1,11 +1,15 @@
 """Recording the five-process graph into a bag: every sample, the parameters, and a
 bag-exact offline replay of the controller."""
+import os
 import signal
 import time
 
+import pytest
+import yaml
+
 from harness.graph import start_graph
 from harness.processes import wait_until
-from shearpiezo_ros import topics
+from shearpiezo_ros import paths, topics
 from shearpiezo_ros.bag import parameters
 from shearpiezo_ros.bag.reader import open_bag
 from shearpiezo_ros.bag.testing import assert_replay_matches
@@ -92,3 +96,52 @@ def test_sim_node_waits_for_the_named_recorder_then_the_bag_starts_at_the_first_
     stamps = open_bag(tmp_path / 'late').log_times()
     for topic in PER_SAMPLE:
         assert stamps[topic.name].tolist() == [k * 500_000 for k in range(1000)], topic.name
+
+
+def graph_up(processes, tmp_path, composed, duration_s):
+    """`shearpiezo graph up --lockstep` (``composed``: one process) with sim_node waiting for
+    the recorder, as the README shows a recorded run."""
+    config = yaml.safe_load(paths.config_path('sim_rig.yaml').read_text())
+    config['sim_node']['ros__parameters'].update(
+        {k: v for k, v in SINE.items() if k != 'lockstep'})
+    config_path = tmp_path / 'graph.yaml'
+    config_path.write_text(yaml.safe_dump(config))
+    return processes.start('shearpiezo', 'graph', 'up', '--lockstep', '--duration',
+                           str(duration_s), '--config', str(config_path),
+                           *(['--composed'] if composed else []))
+
+
+@pytest.mark.parametrize('composed', [False, True], ids=['five processes', 'composed'])
+def test_a_recorder_that_stalls_pauses_the_lockstep_run_and_misses_no_sample(
+        processes, probe_node, tmp_path, composed):
+    """SIGSTOP for a second, as a loaded machine may stall the recorder: the publishers'
+    histories hold 100 samples, so a run that went on would lose the samples of the stall
+    (or all of them, at the composed graph's rate); sim_node waits for the recorder's
+    acknowledgements instead."""
+    recorder = start_recorder(processes, probe_node, tmp_path / 'run')
+    graph = graph_up(processes, tmp_path, composed, 3.0)
+    wait_until(lambda: probe_node.count_publishers(topics.CLOCK.name) > 0, 60)
+    time.sleep(SINE['start_delay_s'] + 0.5)  # into the run
+    os.kill(recorder.pid, signal.SIGSTOP)
+    time.sleep(1.0)
+    os.kill(recorder.pid, signal.SIGCONT)
+    graph.wait(timeout=180)
+    log = processes.log(graph)
+    assert graph.returncode == 0 and 'finished: 6000 samples' in log, log
+    assert 'not acknowledged' not in log, log
+    processes.stop(recorder)
+    counts = {name: info.count for name, info in open_bag(tmp_path / 'run').topics.items()}
+    assert {t.name: counts.get(t.name) for t in PER_SAMPLE} == {t.name: 6000 for t in PER_SAMPLE}
+
+
+def test_a_recorder_that_dies_mid_run_does_not_stall_the_lockstep_run(
+        processes, probe_node, tmp_path):
+    recorder = start_recorder(processes, probe_node, tmp_path / 'run')
+    graph = graph_up(processes, tmp_path, False, 3.0)
+    mcap = tmp_path / 'run' / 'run.mcap'
+    wait_until(lambda: mcap.stat().st_size > 1e6, 120, what='the first chunk')  # running
+    processes.kill(recorder)
+    graph.wait(timeout=120)
+    log = processes.log(graph)
+    assert graph.returncode == 0 and 'finished: 6000 samples' in log, log
+    assert 'the bag recorder has not acknowledged for 10.0 s: going on without waiting' in log

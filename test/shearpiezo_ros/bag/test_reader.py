@@ -156,3 +156,12 @@ def test_a_sqlite3_bag_without_its_metadata_says_what_it_holds(tmp_path):
     (path / 'run.db3').write_bytes(b'garbage' * 100)
     with pytest.raises(BagError, match='run.db3 is not a readable sqlite3 bag either'):
         open_bag(path)
+
+
+def test_an_empty_mcap_file_says_that_nothing_was_written(tmp_path):
+    """What a recorder killed before its first chunk leaves (rosbags buffers until then)."""
+    (tmp_path / 'run').mkdir()
+    (tmp_path / 'run' / 'run.mcap').write_bytes(b'')
+    with pytest.raises(BagError, match='run.mcap: empty .a recorder stopped before it wrote '
+                       'its first chunk.'):
+        open_bag(tmp_path / 'run')
