@@ -204,10 +204,10 @@ class SimNode(RigNode):
         return not self.recorder_paced or self.recorded_ns >= stamp_ns
 
     def _recorder_ready(self):
-        """No acknowledging recorder, or it says (until the first sample, every 0.1 s) that
-        every publisher of the per-sample topics is matched to it."""
-        return not self.count_publishers(topics.RECORDER_PROGRESS.name) or \
-            time.monotonic() - self._recorder_heard_s < 0.5
+        """Lockstep: no acknowledging recorder, or it says (until the first sample, every
+        0.1 s) that every publisher of the per-sample topics is matched to it."""
+        return not self.lockstep or not self.count_publishers(topics.RECORDER_PROGRESS.name) \
+            or time.monotonic() - self._recorder_heard_s < 0.5
 
     def _on_recorded(self, stamp_ns):
         self._recorder_heard_s = time.monotonic()

@@ -98,17 +98,17 @@ def test_sim_node_waits_for_the_named_recorder_then_the_bag_starts_at_the_first_
         assert stamps[topic.name].tolist() == [k * 500_000 for k in range(1000)], topic.name
 
 
-def graph_up(processes, tmp_path, composed, duration_s):
-    """`shearpiezo graph up --lockstep` (``composed``: one process) with sim_node waiting for
-    the recorder, as the README shows a recorded run."""
+def graph_up(processes, tmp_path, duration_s, *options):
+    """`shearpiezo graph up --lockstep` (or ``options``: '--composed', '--realtime') with
+    sim_node waiting for the recorder, as the README shows a recorded run."""
     config = yaml.safe_load(paths.config_path('sim_rig.yaml').read_text())
     config['sim_node']['ros__parameters'].update(
         {k: v for k, v in SINE.items() if k != 'lockstep'})
     config_path = tmp_path / 'graph.yaml'
     config_path.write_text(yaml.safe_dump(config))
-    return processes.start('shearpiezo', 'graph', 'up', '--lockstep', '--duration',
-                           str(duration_s), '--config', str(config_path),
-                           *(['--composed'] if composed else []))
+    mode = [] if '--realtime' in options else ['--lockstep']
+    return processes.start('shearpiezo', 'graph', 'up', *mode, '--duration', str(duration_s),
+                           '--config', str(config_path), *options)
 
 
 @pytest.mark.parametrize('composed', [False, True], ids=['five processes', 'composed'])
@@ -119,7 +119,7 @@ def test_a_recorder_that_stalls_pauses_the_lockstep_run_and_misses_no_sample(
     (or all of them, at the composed graph's rate); sim_node waits for the recorder's
     acknowledgements instead."""
     recorder = start_recorder(processes, probe_node, tmp_path / 'run')
-    graph = graph_up(processes, tmp_path, composed, 3.0)
+    graph = graph_up(processes, tmp_path, 3.0, *(['--composed'] if composed else []))
     wait_until(lambda: probe_node.count_publishers(topics.CLOCK.name) > 0, 60)
     time.sleep(SINE['start_delay_s'] + 0.5)  # into the run
     os.kill(recorder.pid, signal.SIGSTOP)
@@ -137,7 +137,7 @@ def test_a_recorder_that_stalls_pauses_the_lockstep_run_and_misses_no_sample(
 def test_a_recorder_that_dies_mid_run_does_not_stall_the_lockstep_run(
         processes, probe_node, tmp_path):
     recorder = start_recorder(processes, probe_node, tmp_path / 'run')
-    graph = graph_up(processes, tmp_path, False, 3.0)
+    graph = graph_up(processes, tmp_path, 3.0)
     mcap = tmp_path / 'run' / 'run.mcap'
     wait_until(lambda: mcap.stat().st_size > 1e6, 120, what='the first chunk')  # running
     processes.kill(recorder)
@@ -145,3 +145,14 @@ def test_a_recorder_that_dies_mid_run_does_not_stall_the_lockstep_run(
     log = processes.log(graph)
     assert graph.returncode == 0 and 'finished: 6000 samples' in log, log
     assert 'the bag recorder has not acknowledged for 10.0 s: going on without waiting' in log
+
+
+def test_a_real_time_run_starts_beside_an_acknowledging_recorder(
+        processes, probe_node, tmp_path):
+    """Only lockstep waits for the recorder's acknowledgements; real time keeps its pace."""
+    recorder = start_recorder(processes, probe_node, tmp_path / 'run')
+    graph = graph_up(processes, tmp_path, 0.5, '--realtime', '--composed')
+    graph.wait(timeout=120)
+    assert graph.returncode == 0 and 'finished: 1000 samples' in processes.log(graph), \
+        processes.log(graph)
+    processes.stop(recorder)
