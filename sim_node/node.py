@@ -5,7 +5,9 @@ actuator voltage the driver answers with, and, once the loop has answered, the b
 acceleration, the true tip displacement and, every ``clock_decimation`` samples, /clock
 (every node's sim time). Real-time mode steps on a
 wall-clock timer; lockstep mode steps as soon as the loop has answered the current sample
-(or after ``lockstep_timeout_s``, counted as a deadline miss), so runs are deterministic.
+(or after ``lockstep_timeout_s``, counted as a deadline miss), so runs are deterministic;
+beside a bag recorder (which acknowledges on /bag_recorder/progress) it starts once the
+recorder is matched and stays a few samples ahead of it, so the bag misses no sample.
 The beam holds the driver's answers through a model of the DAQ's output watchdog: a driver
 that stops answering for ``daq_watchdog_periods`` samples leaves 0 V on the beam.
 """

@@ -26,6 +26,9 @@ SAMPLE_STAMPED = {topics.CLOCK.name, topics.SAMPLE_CLOCK.name, topics.PARAMETER_
                   *(t.name for t in topics.ALL_TOPICS if t.type.__name__ == 'Vector3Stamped')}
 _STAMP = struct.Struct('<iI')
 HISTORY_DEPTH = 20000  # samples per topic: 10 s at 2 kHz
+# Published by the loop's nodes besides sim_node whenever sim_node can start.
+LOOP_PUBLISHED = {topics.SENSOR_VOLTAGE.name, topics.ACTUATOR_COMMAND.name,
+                  topics.ACTUATOR_APPLIED.name}
 READY_EVERY_S = 0.1  # before the first sample: how often to say that all is matched
 DRAIN_S, QUIET_S = 10.0, 0.05  # at stop: take queued messages until none came for QUIET_S
 
@@ -96,10 +99,16 @@ class BagRecorder(RigNode):
         """Until the first sample: acknowledge 'nothing yet' while every publisher of the
         per-sample topics is matched to this recorder; lockstep sim_node starts only then
         (a sample published before its match would be lost to the bag)."""
-        if self.acknowledged_ns < 0 and all(
-                s.get_publisher_count() >= self.count_publishers(s.topic_name)
-                for s in self._paced_subscriptions):
+        if self.acknowledged_ns < 0 and all(map(self._matched, self._paced_subscriptions)):
             self.progress.publish(cdr.pack_clock(0))
+
+    def _matched(self, subscription):
+        """Every publisher discovered is matched; the loop's have been discovered at all
+        (a recorder just started may not know of them yet)."""
+        needed = self.count_publishers(subscription.topic_name)
+        if subscription.topic_name in LOOP_PUBLISHED:
+            needed = max(needed, 1)
+        return subscription.get_publisher_count() >= needed
 
     def _advance(self, t_ns):
         self.latest_ns = t_ns
