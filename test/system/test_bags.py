@@ -45,8 +45,13 @@ def record_run(processes, probe, output, duration_s, during=None, recorder_args=
 
 def change_gain_mid_run(probe):
     def during(procs):
-        wait_until(lambda: probe.count_publishers(topics.CLOCK.name) > 0, 30)
-        time.sleep(SINE['start_delay_s'] + 1.0)  # after the start delay, well into the run
+        clock_ns = [0]
+        sub = probe.create_subscription(
+            topics.CLOCK.type, topics.CLOCK.name,
+            lambda m: clock_ns.__setitem__(0, m.clock.sec * 1_000_000_000 + m.clock.nanosec),
+            topics.CLOCK.qos)
+        wait_until(lambda: clock_ns[0] > 500_000_000, 120, what='0.5 s into the run')
+        probe.destroy_subscription(sub)
         for attempt in range(3):  # a request sent before its reply path matched is lost
             try:
                 with ParameterClient('ppf_controller', node=probe, timeout_s=10.0) as client:
