@@ -43,6 +43,8 @@ class Scan:
 def scan(path):
     """Read every whole record of the MCAP file at ``path``; see :class:`Scan`."""
     data = memoryview(open(path, 'rb').read())
+    if not data:
+        raise Damaged(f'{path}: empty (a recorder stopped before it wrote its first chunk)')
     if bytes(data[:8]) != MAGIC:
         raise Damaged(f'{path}: not an MCAP file (no MCAP magic at its start)')
     result, schemas, offset = Scan(), {}, 8
@@ -63,7 +65,10 @@ def scan(path):
             break
         offset = end
     else:
-        result.damage = f'ends at byte {len(data)} without a footer (no damaged record)'
+        after = ('no message' if result.last_time_ns is None
+                 else f'nothing after log time {result.last_time_ns * 1e-9:.6f} s')
+        result.damage = f'ends at byte {len(data)} without a footer (no damaged record; ' \
+            f'{after})'
     return result
 
 
