@@ -97,7 +97,6 @@ import dataclasses
 import math
 import numbers
 
-import control
 import numpy as np
 
 __all__ = [
@@ -223,6 +222,7 @@ def continuous_tf(params):
     control.TransferFunction
         K(s) = (g / H0) w_f^2 / (s^2 + 2 zeta_f w_f s + w_f^2), s in rad/s.
     """
+    import control  # here: importing python-control takes ~1.2 s, and only this needs it
     w_f = 2.0 * math.pi * params.frequency_hz
     return control.tf([params.scale * w_f ** 2],
                       [1.0, 2.0 * params.damping * w_f, w_f ** 2])
