@@ -111,3 +111,26 @@ def test_bag_play_of_a_missing_bag_is_one_line_and_a_non_zero_exit(processes, tm
     player.wait(timeout=60)
     lines = processes.log(player).strip().splitlines()
     assert player.returncode != 0 and len(lines) == 1 and 'nothing' in lines[0], lines
+
+
+def test_bag_play_loop_plays_the_bag_again_and_again_until_stopped(processes, tmp_path):
+    """`bag play --rate 4 --loop`: pass after pass of the same messages, each a quarter of
+    the bag's 1.5 s, until Ctrl-C."""
+    recorder = processes.start('bag_recorder', '--ros-args', '-p', f'output:={tmp_path / "re"}',
+                               '-p', 'topics:=/sensor/voltage')
+    player = processes.start('shearpiezo', 'bag', 'play', str(SHIPPED), '--rate', '4',
+                             '--loop', '--topics', '/sensor/voltage', '--wait-for',
+                             'bag_recorder')
+    time.sleep(6.0)  # each pass: the start delay (1 s) and 0.375 s of playing
+    assert player.poll() is None, processes.log(player)  # looping, not finished
+    assert processes.stop(player) == 0, processes.log(player)
+    processes.stop(recorder)
+    original = open_bag(SHIPPED).scalars('/sensor/voltage')
+    replayed = open_bag(tmp_path / 're').scalars('/sensor/voltage')
+    seen = {}
+    for stamp, value in zip(replayed.stamp_ns.tolist(), replayed.value.tolist()):
+        seen.setdefault(stamp, []).append(value)
+    passes = min(len(seen.get(s, ())) for s in original.stamp_ns.tolist())
+    assert passes >= 2, {len(v) for v in seen.values()}
+    assert all(values == [value] * len(values) for value, values in
+               zip(original.value.tolist(), (seen[s] for s in original.stamp_ns.tolist())))
