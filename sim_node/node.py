@@ -269,12 +269,15 @@ class SimNode(RigNode):
             values.update({f'latency_p{q}_s': f'{self.latency.percentile(q):.6f}'
                            for q in (50, 99)})
         self._report_misses()
+        errors = []  # each one said, not the first only (a driver that cannot keep up trips both)
         if self.daq.tripped:
-            return (DiagnosticStatus.ERROR, f'DAQ watchdog: no answer from the driver for '
-                    f'{self.daq.periods} periods, 0 V on the beam', values)
+            errors.append(f'DAQ watchdog: no answer from the driver for {self.daq.periods} '
+                          'periods, 0 V on the beam')
         if self._too_many_misses():
-            return (DiagnosticStatus.ERROR, f'not real time: {self.deadline_misses} deadline '
-                    f'misses of {self.rig.k}', values)
+            errors.append(f'not real time: {self.deadline_misses} deadline misses of '
+                          f'{self.rig.k}')
+        if errors:
+            return DiagnosticStatus.ERROR, '; '.join(errors), values
         level = DiagnosticStatus.WARN if self.deadline_misses else DiagnosticStatus.OK
         return level, f'{self.deadline_misses} deadline misses', values
 

@@ -54,11 +54,10 @@ class DriverCoreMachine(RuleBasedStateMachine):
 
     # ------------------------------------------------------------------ scan clock
     def _scan_tick(self, k):
-        duplicate = self.core.ticker.newest_clock == k * PERIOD
+        if self.core.ticker.newest_clock != k * PERIOD:  # a new scan tick, not a duplicate
+            self.quiet_scan_ticks += 1  # until the core ticks on it (0 again in _answered)
         self.k = k
         self.core.on_clock(k * PERIOD)
-        if not duplicate:
-            self.quiet_scan_ticks += 1
         # A tick answered early swallows up to LEAD_PERIODS scan ticks, then one waits.
         assert self.quiet_scan_ticks <= LEAD_PERIODS + 1
 
@@ -167,3 +166,13 @@ def test_a_restarted_scan_clock_latches_a_fault_and_ramps_to_zero():
     assert safety.status.fault_reason == 'scan clock went back from 0.004500 s to 0.000000 s'
     assert answers[ramp_ticks(150.0) - 1:] == [0.0] * (len(answers) - ramp_ticks(150.0) + 1)
     assert not safety.command(150.0), 'commands are refused until re-armed'
+
+
+def test_a_command_before_the_first_scan_tick_for_two_periods_later_keeps_the_core_ticking():
+    """Found by the state machine: the command answers sample 3 at scan tick 1, ticks 2 and 3
+    are its own, and tick 4 is answered by the next scan tick at the latest."""
+    machine = DriverCoreMachine()
+    machine.start(armed=False)
+    machine.command_near_the_newest_sample(lead=3, value=0.0)
+    machine.scan_ticks_in_order(n=6)  # asserts at most LEAD_PERIODS + 1 quiet scan ticks
+    assert machine.core.ticker.last_answered == 5 * PERIOD
