@@ -8,13 +8,22 @@ BIN := $(VENV)/bin
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 SOURCES := $(shell git ls-files -co --exclude-standard -- setup.py setup.cfg package.xml 'shearpiezo_ros/*' 'sim_node/*' 'config/*' 2>/dev/null)
 
-.PHONY: demo test install lock bench clean
+# Parallel test workers (pytest-xdist); each gets a ROS domain of its own (test/conftest.py).
+TEST_WORKERS ?= 2
+
+.PHONY: demo test check install lock bench clean
 
 demo: $(VENV)/.installed
 	$(BIN)/shearpiezo demo
 
+# The whole suite: what CI runs and the README's test command.
 test: $(VENV)/.installed
-	$(BIN)/python -m pytest -p no:cacheprovider $(PYTEST_ARGS)
+	$(BIN)/python -m pytest -p no:cacheprovider -n $(TEST_WORKERS) --dist loadfile $(PYTEST_ARGS)
+
+# The fast tier for the edit-test loop: unit and property tests, no live graph, no
+# installed executable (under a minute).
+check: $(VENV)/.installed
+	$(BIN)/python -m pytest -p no:cacheprovider -n $(TEST_WORKERS) -m 'not live' $(PYTEST_ARGS)
 
 install: $(VENV)/.installed
 

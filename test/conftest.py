@@ -1,13 +1,26 @@
 """Test isolation and the process harness shared by every test.
 
 DDS must never leave this machine: every process started here (and this one) gets
-ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a ROS_DOMAIN_ID unique to the test session.
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a ROS_DOMAIN_ID unique to the test session and,
+under pytest-xdist (``make test``), to the worker, so two workers' graphs never meet.
 """
 import os
 
+
+def _domain_id():
+    """1 + a slot of the session, plus the xdist worker's index (gw0, gw1, ...)."""
+    if 'SHEARPIEZO_TEST_DOMAIN_ID' in os.environ:
+        return int(os.environ['SHEARPIEZO_TEST_DOMAIN_ID'])
+    worker = os.environ.get('PYTEST_XDIST_WORKER')
+    if worker is None:
+        return 1 + os.getpid() % 200
+    workers = int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1'))
+    session = os.getppid()  # the controller: the same for every worker of one run
+    return 1 + (session % (200 // workers)) * workers + int(worker.removeprefix('gw'))
+
+
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ['ROS_DOMAIN_ID'] = os.environ.get(
-    'SHEARPIEZO_TEST_DOMAIN_ID', str(1 + os.getpid() % 200))
+os.environ['ROS_DOMAIN_ID'] = str(_domain_id())
 
 import pathlib  # noqa: E402  (the environment must be set before anything loads rclpy)
 import sys  # noqa: E402
@@ -22,14 +35,44 @@ from harness.processes import ProcessGroup  # noqa: E402
 REPO = pathlib.Path(__file__).resolve().parent.parent
 
 
+def _is_worker(config):
+    return hasattr(config, 'workerinput')
+
+
 def pytest_sessionstart(session):
-    session.config.stash[_SHM_BEFORE] = fastdds_shm.snapshot()
+    if not _is_worker(session.config):  # once, before any worker starts a participant
+        session.config.stash[_SHM_BEFORE] = fastdds_shm.snapshot()
 
 
 def pytest_sessionfinish(session):
     from harness import probe
     probe.shutdown()
-    fastdds_shm.remove_new(session.config.stash.get(_SHM_BEFORE, set()))
+    if not _is_worker(session.config):  # once every worker is gone: no file is still in use
+        fastdds_shm.remove_new(session.config.stash.get(_SHM_BEFORE, set()))
+
+
+# Tiers: `make check` runs what needs no installed executable and no live graph.
+LIVE_DIRECTORIES = ('system', 'package', 'bench')
+LIVE_FIXTURES = {'processes', 'probe_node'}
+# `make test` hands whole files to its workers (--dist loadfile), longest first, so that
+# no worker is left alone with a long file at the end: the demo (about 3 minutes), the
+# README's commands, the other live files, then the fast tier's many short files.
+FIRST_FILES = ('system/test_demo.py', 'package/test_readme_commands.py')
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        parts = item.path.relative_to(REPO / 'test').parts
+        if parts[0] in LIVE_DIRECTORIES or LIVE_FIXTURES & set(item.fixturenames):
+            item.add_marker(pytest.mark.live)
+    items.sort(key=_start_order)
+
+
+def _start_order(item):
+    name = item.path.relative_to(REPO / 'test').as_posix()
+    if name in FIRST_FILES:
+        return 0, FIRST_FILES.index(name)
+    return (1 if item.get_closest_marker('live') else 2), 0
 
 
 _SHM_BEFORE = pytest.StashKey[set]()

@@ -44,14 +44,22 @@ class ProcessGroup:
 
     def stop(self, proc, timeout=5.0):
         """SIGINT the process group, SIGKILL it if it is still there after ``timeout`` s."""
-        _signal_group(proc, signal.SIGINT)
-        try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            _signal_group(proc, signal.SIGKILL)
-            proc.wait()
-        _signal_group(proc, signal.SIGKILL)  # children that outlived their parent
-        return proc.returncode
+        return self.stop_many([proc], timeout)[0]
+
+    def stop_many(self, procs, timeout=5.0):
+        """``stop`` for several at once: all are signalled before any is waited for, so
+        their shut-downs overlap. Returns their exit codes."""
+        for proc in procs:
+            _signal_group(proc, signal.SIGINT)
+        deadline = time.monotonic() + timeout
+        for proc in procs:
+            try:
+                proc.wait(max(deadline - time.monotonic(), 0.0))
+            except subprocess.TimeoutExpired:
+                _signal_group(proc, signal.SIGKILL)
+                proc.wait()
+            _signal_group(proc, signal.SIGKILL)  # children that outlived their parent
+        return [proc.returncode for proc in procs]
 
     def kill(self, proc):
         """SIGKILL the process group at once: a crash, as far as the others can tell."""
@@ -59,8 +67,7 @@ class ProcessGroup:
         proc.wait()
 
     def stop_all(self):
-        for proc in reversed(self._procs):
-            self.stop(proc)
+        self.stop_many(list(reversed(self._procs)))
 
     @staticmethod
     def log(proc):

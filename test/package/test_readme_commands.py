@@ -16,15 +16,14 @@ import pathlib
 import re
 import signal
 import subprocess
-import sys
 import time
 
 import pytest
 
+from harness.commands import run_as_typed, user_environment
 from harness.processes import wait_until
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
-BIN = pathlib.Path(sys.executable).parent
 
 
 def readme_commands(text=None):
@@ -43,9 +42,8 @@ def readme_commands(text=None):
 class Run:
     """Run as typed; expect ``exit`` and, for the ``bad`` variant, one line and non-zero."""
 
-    def __init__(self, bad, exit=0, timeout=600, files=(), cwd='scratch'):
+    def __init__(self, bad, exit=0, timeout=600, files=()):
         self.bad, self.exit, self.timeout, self.files = bad, exit, timeout, files
-        self.cwd = cwd  # 'scratch' (shared by the README's commands, in order) or 'repo'
 
 
 class WithGraph(Run):
@@ -72,13 +70,13 @@ class Elsewhere:
 
 def graph_ready(env, cwd):
     """The graph answers parameter calls (the commands of the README's other shell)."""
-    return run('shearpiezo param get /sim_node sample_rate_hz --timeout 5', cwd, env,
+    return run_as_typed('shearpiezo param get /sim_node sample_rate_hz --timeout 5', cwd, env,
                60).returncode == 0
 
 
 BAG = 'test/data/ppf_gain_step'
 COMMANDS = {
-    'make demo': Run('shearpiezo demo --gain 1.5', cwd='repo'),
+    'make demo': Elsewhere('test/system/test_demo.py::make demo'),
     'make test': Elsewhere('.ci/run::make test'),
     'shearpiezo graph up': Background('shearpiezo graph up --duration -1', graph_ready),
     'shearpiezo param list /ppf_controller': WithGraph(
@@ -159,20 +157,6 @@ def scratch(tmp_path_factory):
     return directory
 
 
-def environment(tmp_path):
-    env = dict(os.environ)
-    env['PATH'] = f'{BIN}{os.pathsep}{env["PATH"]}'
-    env['VIRTUAL_ENV'] = str(BIN.parent)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    env['MPLBACKEND'] = 'Agg'
-    return env
-
-
-def run(command, cwd, env, timeout):
-    return subprocess.run(['bash', '-c', command], cwd=cwd, env=env, capture_output=True,
-                          text=True, timeout=timeout)
-
-
 def assert_one_line_error(result, command):
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert result.returncode != 0, f'{command!r} was accepted:\n{result.stdout}'
@@ -199,9 +183,8 @@ PLAIN = [c for c, spec in COMMANDS.items() if type(spec) is Run]
 
 @pytest.mark.parametrize('command', PLAIN)
 def test_readme_command_runs_as_written(command, scratch):
-    spec, env = COMMANDS[command], environment(scratch)
-    cwd = REPO if spec.cwd == 'repo' else scratch
-    result = run(command, cwd, env, spec.timeout)
+    spec, env = COMMANDS[command], user_environment()
+    result = run_as_typed(command, scratch, env, spec.timeout)
     assert result.returncode == spec.exit, f'{command!r}:\n{result.stdout}\n{result.stderr}'
     assert 'Traceback' not in result.stderr, result.stderr
     for name in spec.files:
@@ -212,7 +195,7 @@ def test_readme_command_runs_as_written(command, scratch):
                                      if not isinstance(s, Elsewhere)])
 def test_readme_command_with_bad_input_gives_one_line(command, scratch):
     bad = COMMANDS[command].bad
-    result = run(bad, scratch, environment(scratch), 120)
+    result = run_as_typed(bad, scratch, user_environment(), 120)
     assert_one_line_error(result, bad)
 
 
@@ -259,7 +242,7 @@ def descendants_alive(pid):
 @pytest.mark.parametrize('command', [c for c, s in COMMANDS.items()
                                      if isinstance(s, Background)])
 def test_readme_background_command_stops_on_ctrl_c(command, scratch):
-    spec, env = COMMANDS[command], environment(scratch)
+    spec, env = COMMANDS[command], user_environment()
     proc = start(command, scratch, env)
     try:
         wait_until(lambda: spec.ready(env, scratch) or proc.poll() is not None, 120,
@@ -275,7 +258,7 @@ def test_readme_background_command_stops_on_ctrl_c(command, scratch):
 
 def test_readme_graph_session_as_written(scratch):
     """The README's tuning session: `graph up`, then each command of the other shell."""
-    env = environment(scratch)
+    env = user_environment()
     proc = start('shearpiezo graph up', scratch, env)
     try:
         wait_until(lambda: graph_ready(env, scratch) or proc.poll() is not None, 120,
@@ -283,7 +266,7 @@ def test_readme_graph_session_as_written(scratch):
         for command, spec in COMMANDS.items():
             if not isinstance(spec, WithGraph):
                 continue
-            result = run(command, scratch, env, spec.timeout)
+            result = run_as_typed(command, scratch, env, spec.timeout)
             assert result.returncode == spec.exit, (command, result.stdout, result.stderr)
             assert 'Traceback' not in result.stderr, result.stderr
             if spec.exit:

@@ -9,6 +9,7 @@ from harness.processes import wait_until
 from shearpiezo_ros import analysis, topics
 from shearpiezo_ros.param_client import ParameterClient
 
+SAMPLE_RATE_HZ, PERIOD_NS = 2000, 500_000  # config/sim_rig.yaml
 SINE = {'lockstep': True, 'disturbance.mode': 'sine', 'disturbance.amplitude_m_per_s2': 1.0}
 
 
@@ -20,10 +21,11 @@ def run_lockstep(processes, probe, duration_s, ppf=None, recorded=(topics.TIP_LA
                         rig={'ppf_controller': ppf or {}})
     procs['sim_node'].wait(timeout=120)
     assert procs['sim_node'].returncode == 0, processes.log(procs['sim_node'])
-    wait_until(lambda: True, 0.2)  # the last samples in flight
+    last = (round(duration_s * SAMPLE_RATE_HZ) - 1) * PERIOD_NS
+    wait_until(lambda: all(rows and max(rows)[0] >= last for rows in recording.rows.values()),
+               10, what='the last sample at the probe')
     recording.close()
-    for name, proc in procs.items():
-        processes.stop(proc)
+    processes.stop_many(list(procs.values()))
     recording.sim_log = processes.log(procs['sim_node'])
     return recording
 
@@ -51,7 +53,7 @@ def test_two_lockstep_runs_are_bit_identical(processes, probe_node):
         # the samples both runs recorded, which must be nearly all of them.
         first, second = (dict(run.rows[topic.name]) for run in runs)
         common = sorted(set(first) & set(second))
-        assert len(common) > 800 and max(common) == 999 * 500_000, (topic.name, len(common))
+        assert len(common) > 800 and max(common) == 999 * PERIOD_NS, (topic.name, len(common))
         for digest, run in zip(digests, (first, second)):
             digest.append([run[stamp] for stamp in common])
     hashes = [analysis.digest(*d) for d in digests]

@@ -49,19 +49,32 @@ def call(probe, service):
     return future.result()
 
 
+def at_rest_since(applied, what, samples=300, timeout=60):
+    """Wait until the newest ``samples`` applied voltages (by stamp) are all 0 V; the stamp
+    of the first of them. By stamps, not by the count at the call: the probe may lag the
+    graph by hundreds of samples, which were applied before the call was answered."""
+    def rest():
+        newest = sorted(applied)[-samples:]
+        return newest[0][0] if len(newest) == samples and not any(v for _, v in newest) else None
+    wait_until(lambda: rest() is not None, timeout, what=what)
+    return rest()
+
+
+def held_at_zero_after(applied, since, samples=400, timeout=60):
+    """Wait for ``samples`` more samples after ``since``; True if all of them are 0 V."""
+    wait_until(lambda: sum(s > since for s, _ in applied) > samples, timeout,
+               what='samples after reaching 0 V')
+    return all(v == 0.0 for s, v in list(applied) if s >= since)
+
+
 def test_emergency_stop_latches_until_rearmed(processes, probe_node):
-    recording = Recording(probe_node, (topics.ACTUATOR_APPLIED,))
-    start_graph(processes, probe_node, sim=SIM, rig={'ppf_controller': PPF})
-    applied = recording.rows[topics.ACTUATOR_APPLIED.name]
-    wait_until(lambda: len(applied) > 1000, 60, what='the loop running')
+    _, recording, applied = driven(processes, probe_node)
     assert call(probe_node, topics.EMERGENCY_STOP).success
-    mark = len(applied)
-    wait_until(lambda: len(applied) > mark + 400, 60, what='samples after the e-stop')
-    assert all(v == 0.0 for _, v in applied[-300:]), 'the e-stop did not hold 0 V'
+    rest = at_rest_since(applied, 'the e-stop bringing 0 V')
+    assert held_at_zero_after(applied, rest), 'the e-stop did not hold 0 V'
     assert call(probe_node, topics.ARM).success
-    mark = len(applied)
-    wait_until(lambda: len(applied) > mark + 400, 60, what='samples after re-arming')
-    assert any(v != 0.0 for _, v in applied[-300:]), 're-arming did not release the latch'
+    wait_until(lambda: any(v != 0.0 for s, v in list(applied) if s > rest), 60,
+               what='re-arming releasing the latch')
     recording.close()
 
 
@@ -122,11 +135,10 @@ def test_a_command_stamped_with_wall_clock_time_neither_freezes_the_driver_nor_t
     wait_until(lambda: newest(applied) > injected_after + 4000 * PERIOD_NS, 60,
                what='the driver ticking on')
     assert call(probe_node, topics.EMERGENCY_STOP).success
-    mark = len(applied)
-    wait_until(lambda: len(applied) > mark + 400, 60, what='samples after the e-stop')
+    rest = at_rest_since(applied, 'the e-stop bringing 0 V')
+    assert held_at_zero_after(applied, rest), 'the e-stop did not hold 0 V'
     recording.close()
     probe_node.destroy_publisher(publisher)
-    assert all(v == 0.0 for _, v in applied[-300:]), 'the e-stop did not bring 0 V'
 
 
 def test_sim_node_restarted_under_a_running_driver_latches_a_fault_at_0_v(
@@ -149,12 +161,12 @@ def test_sim_node_restarted_under_a_running_driver_latches_a_fault_at_0_v(
         what='the fault reported')
     assert level == DiagnosticStatus.ERROR and 'scan clock went back' in message
     assert all(v == 0.0 for v in new()[10:]), 'the fault did not ramp to 0 V'
+    mark = len(applied)  # every sample from here on was applied after the fault, at 0 V
     assert call(probe_node, topics.ARM).success
-    mark = len(applied)
-    wait_until(lambda: len(applied) > mark + 400, 60, what='samples after re-arming')
+    wait_until(lambda: any(v != 0.0 for _, v in applied[mark:]), 60,
+               what='re-arming clearing the fault')
     recording.close()
     diagnostics.close()
-    assert any(v != 0.0 for _, v in applied[-300:]), 're-arming did not clear the fault'
 
 
 def test_a_dead_scan_clock_ramps_the_driver_to_0_v_within_the_scan_timeout(

@@ -11,13 +11,13 @@ import pathlib
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 
 import pytest
 
 from harness.processes import wait_until
 from shearpiezo_ros import topics
+from shearpiezo_ros.param_client import ParameterClient
 
 SHEARPIEZO = os.path.join(os.path.dirname(sys.executable), 'shearpiezo')
 STOP_BOUND_S = 2.0  # what the README promises for Ctrl-C
@@ -51,13 +51,13 @@ def children(pid):
 class Tool:
     """One run of the installed `shearpiezo`, its output in files, always torn down."""
 
-    def __init__(self, tmp_path, *args, ignore_sigint=False):
+    def __init__(self, tmp_path, *args, ignore_sigint=False, env=None):
         self.out = open(tmp_path / f'out-{time.monotonic_ns()}.log', 'w+')
         self.err = open(tmp_path / f'err-{time.monotonic_ns()}.log', 'w+')
         # A background job of a script: the shell starts it with SIGINT ignored.
         preexec = (lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if ignore_sigint else None
         self.proc = subprocess.Popen([SHEARPIEZO, *args], stdout=self.out, stderr=self.err,
-                                     preexec_fn=preexec)
+                                     preexec_fn=preexec, env=env)
         self.nodes = []
 
     def wait_for_nodes(self, count=5):
@@ -166,15 +166,16 @@ def test_demo_stops_on_ctrl_c_with_one_line(tool, clock):
 
 
 @pytest.mark.parametrize('sig', [signal.SIGKILL, signal.SIGHUP])
-def test_the_nodes_die_with_graph_up_and_leave_no_file(tool, clock, sig):
-    before = set(glob.glob(os.path.join(tempfile.gettempdir(), 'shearpiezo_overrides_*')))
-    run = tool('graph', 'up')
+def test_the_nodes_die_with_graph_up_and_leave_no_file(tool, clock, sig, tmp_path):
+    temp = tmp_path / 'tmp'  # its own: a graph of another test (a parallel worker) has files
+    temp.mkdir()
+    run = tool('graph', 'up', env={**os.environ, 'TMPDIR': str(temp)})
     nodes = run.wait_for_nodes()
     wait_stepping(clock, run)
     took = run.stop_time(sig)
     print(f'graph up, {signal.Signals(sig).name}: its nodes gone in {took} s')
     assert took is not None and took <= STOP_BOUND_S, [stat(pid) for pid in nodes]
-    assert set(glob.glob(os.path.join(tempfile.gettempdir(), 'shearpiezo_overrides_*'))) == before
+    assert not list(temp.glob('shearpiezo_overrides_*'))
 
 
 def test_a_second_graph_on_the_domain_is_refused(tool, clock):
@@ -208,8 +209,7 @@ def test_graph_up_refuses_to_mix_with_rig_nodes_started_by_hand(tool, processes,
                                                 (signal.SIGINT, True)])
 def test_a_stop_during_start_up_is_one_line_and_stops_every_node(tool, sig, ignore_sigint):
     run = tool('graph', 'up', ignore_sigint=ignore_sigint)
-    run.wait_for_nodes()
-    time.sleep(0.5)  # the nodes are importing rclpy, or waiting for the go
+    run.wait_for_nodes()  # started: they are importing rclpy, or waiting for the go
     took = run.stop_time(sig)
     print(f'graph up, {signal.Signals(sig).name} during start-up: all gone in {took} s')
     assert took is not None and took <= STOP_BOUND_S
@@ -225,9 +225,9 @@ def test_a_node_started_with_sigint_ignored_still_stops_on_sigint(tool, processe
                             stderr=subprocess.PIPE, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     try:
-        wait_until(lambda: name in probe_node.get_node_names(), START_TIMEOUT_S,
-                   what=f'{name} on the graph')
-        time.sleep(0.5)  # spinning by now
+        # Spinning, not just created: only a spinning executor answers a parameter call.
+        with ParameterClient(name, timeout_s=START_TIMEOUT_S, node=probe_node) as client:
+            client.get('gain')
         proc.send_signal(signal.SIGINT)
         assert proc.wait(STOP_BOUND_S) == 0
         assert_quiet(proc.stderr.read())

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from synthetic_bags import CHANGES, simulate, write_bag
 
+pytestmark = pytest.mark.live  # the installed executable: not in `make check`
 SHEARPIEZO = os.path.join(os.path.dirname(sys.executable), 'shearpiezo')
 
 
