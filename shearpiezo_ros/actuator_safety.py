@@ -138,6 +138,15 @@ class ActuatorStatus:
 _RUNTIME_FIELDS = ('user_limit_v', 'slew_rate_v_per_s', 'watchdog_periods')
 
 
+def min_slew_rate_v_per_s(limits, sample_rate_hz):
+    """The lowest slew rate [V/s] the safety core takes with ``limits`` at
+    ``sample_rate_hz`` [Hz]: two DAC codes per period (one code a period would round
+    every step to the same code)."""
+    code_step_v = (Quantiser(limits.dac_bits, limits.dac_full_scale_v).lsb_v
+                   * limits.amplifier_gain_v_per_v)
+    return 2 * code_step_v * sample_rate_hz
+
+
 class ActuatorSafety:
     """Turns actuator commands into a safe applied voltage, one tick per control period.
 
@@ -256,11 +265,12 @@ class ActuatorSafety:
         return new
 
     def _check_slew_resolution(self, limits):
-        if limits.slew_rate_v_per_s / self._sample_rate_hz < 2 * self._code_step_v:
+        lowest = min_slew_rate_v_per_s(limits, self._sample_rate_hz)
+        if limits.slew_rate_v_per_s < lowest:
             raise ValueError(
                 f'slew_rate_v_per_s must allow at least two DAC codes per period '
-                f'(>= {2 * self._code_step_v * self._sample_rate_hz!r} V/s at '
-                f'{self._sample_rate_hz!r} Hz), got {limits.slew_rate_v_per_s!r}')
+                f'(>= {lowest!r} V/s at {self._sample_rate_hz!r} Hz), got '
+                f'{limits.slew_rate_v_per_s!r}')
 
     # ------------------------------------------------------------------ state machine
     @property

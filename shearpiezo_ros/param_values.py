@@ -7,6 +7,8 @@ When the parameter's declared type is known, an integer given for a double is wi
 (``g 1`` means 1.0), which ``ros2 param set`` refuses with a type error. Anything else that
 does not match the declared type is a one-line error naming the parameter and both types.
 """
+import dataclasses
+import math
 import re
 
 import yaml
@@ -142,3 +144,34 @@ def describe(type_name, value):
     value : bool, int, float, str or list
     """
     return f'{_LABELS[type_name]} {list(value) if type_name.endswith("_array") else value}'
+
+
+@dataclasses.dataclass(frozen=True)
+class Bounds:
+    """The range a numeric parameter allows: ``low`` to ``high``, each end included unless
+    ``low_open`` / ``high_open``.
+
+    A ParameterDescriptor's range always includes both ends, so an open end is declared
+    as the nearest representable value inside it (:meth:`declared`), and the text
+    (``str``) shows it open: ``[0.0, 1.0)``.
+    """
+
+    low: float
+    high: float
+    low_open: bool = False
+    high_open: bool = False
+
+    def __contains__(self, value):
+        above = value > self.low if self.low_open else value >= self.low
+        below = value < self.high if self.high_open else value <= self.high
+        return above and below
+
+    def declared(self):
+        """(from_value, to_value) of a FloatingPointRange: every value in it is allowed and
+        every allowed value is in it."""
+        return (math.nextafter(self.low, math.inf) if self.low_open else float(self.low),
+                math.nextafter(self.high, -math.inf) if self.high_open else float(self.high))
+
+    def __str__(self):
+        return (f"{'(' if self.low_open else '['}{self.low!r}, "
+                f"{self.high!r}{')' if self.high_open else ']'}")

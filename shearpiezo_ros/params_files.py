@@ -6,8 +6,10 @@ first: for the same node, a later file wins.
 
 rcl applies a file's entries silently and ignores the ones no node declares, so a misspelt
 parameter (``gian: 0.5``) or node section (``ppf_controler:``) would leave the default in
-force unnoticed. :func:`problems` finds them; the schema it checks against comes from the
-node objects themselves (their declared parameters), never from a second table.
+force unnoticed, and of a parameter or section given twice it keeps the last.
+:func:`sections` refuses the repeats and :func:`problems` finds the rest; the schema it
+checks against comes from the node objects themselves (their declared parameters), never
+from a second table.
 """
 import difflib
 import os
@@ -53,10 +55,10 @@ def sections(path):
     """``[(section, {parameter: value})]`` of the params file at ``path``: ``section`` is the
     node path (``ppf_controller``, ``/ns/sim_node``, ``/**``), nested parameter groups are
     flattened with dots as rcl does. Raises ValueError naming the file for what rcl would
-    refuse."""
+    refuse, and for a section or parameter given twice (rcl would keep the last)."""
     try:
         with open(path, encoding='utf-8') as stream:
-            document = yaml.safe_load(stream)
+            document = _load_refusing_duplicates(stream, path)
     except OSError as error:
         raise ValueError(f'params file {path}: {error.strerror or error}') from None
     except (yaml.YAMLError, UnicodeDecodeError) as error:
@@ -65,7 +67,68 @@ def sections(path):
     if not isinstance(document, dict):
         raise ValueError(f'params file {path}: expected node sections with '
                          f'{KEY}, got {type(document).__name__}')
-    return list(_walk(document, '', path))
+    found = list(_walk(document, '', path))
+    _refuse_repeated(path, ((section.lstrip('/'), section) for section, _ in found),
+                     lambda section: f'section {section!r} is given twice')
+    return found
+
+
+def _load_refusing_duplicates(stream, path):
+    """The YAML document in ``stream``; a mapping key given twice is a ValueError naming
+    the file, the node section and the key (a YAML loader, like rcl, would keep the last
+    silently)."""
+    loader = yaml.SafeLoader(stream)
+    try:
+        root = loader.get_single_node()
+        if root is None:
+            return None
+        _refuse_duplicate_keys(root, (), path)
+        return loader.construct_document(root)
+    finally:
+        loader.dispose()
+
+
+def _refuse_duplicate_keys(node, keys, path):
+    """Walk the composed YAML tree below ``node`` (reached through ``keys``)."""
+    if isinstance(node, yaml.SequenceNode):
+        for item in node.value:
+            _refuse_duplicate_keys(item, keys, path)
+    if not isinstance(node, yaml.MappingNode):
+        return
+    first_line = {}
+    for key_node, value_node in node.value:
+        key = key_node.value if isinstance(key_node, yaml.ScalarNode) else None
+        line = key_node.start_mark.line + 1
+        if key is not None and key in first_line:
+            raise ValueError(f'params file {path}: {_twice(keys, key)} (lines '
+                             f'{first_line[key]} and {line}); give it once')
+        first_line.setdefault(key, line)
+        _refuse_duplicate_keys(value_node, (*keys, key), path)
+
+
+def _twice(keys, key):
+    """What a repeated ``key`` under ``keys`` is: a parameter of a section, or a section."""
+    if KEY in keys:
+        at = keys.index(KEY)
+        return _parameter_twice('/'.join(map(str, keys[:at])),
+                                '.'.join(map(str, (*keys[at + 1:], key))))
+    return f"section {'/'.join(map(str, (*keys, key)))!r} is given twice"
+
+
+def _parameter_twice(section, name):
+    return f'section {section!r} gives parameter {name!r} twice'
+
+
+def _refuse_repeated(path, names, twice):
+    """ValueError for the first of ``names`` ((name, as written) pairs) that comes twice,
+    however written (a section with and without its leading /, a parameter nested and
+    dotted); ``twice(written)`` says what came twice."""
+    seen = {}
+    for name, written in names:
+        if name in seen:
+            also = f' (also as {seen[name]!r})' if seen[name] != written else ''
+            raise ValueError(f'params file {path}: {twice(written)}{also}; give it once')
+        seen[name] = written
 
 
 def _walk(mapping, prefix, path):
@@ -74,7 +137,10 @@ def _walk(mapping, prefix, path):
             if not isinstance(value, dict):
                 raise ValueError(f'params file {path}: {prefix + "." + KEY!r} must be a '
                                  'mapping')
-            yield prefix, dict(_flatten(value, ''))
+            params = list(_flatten(value, ''))
+            _refuse_repeated(path, ((name, name) for name, _ in params),
+                             lambda name: _parameter_twice(prefix, name))
+            yield prefix, dict(params)
         elif isinstance(value, dict):
             yield from _walk(value, f'{prefix}/{key}' if prefix else str(key), path)
         else:

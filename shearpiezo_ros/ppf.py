@@ -108,6 +108,8 @@ __all__ = [
     "controller_frequency_response",
     "open_loop_margins",
     "closed_loop_base_to_tip",
+    "h0_range",
+    "check_h0",
 ]
 
 
@@ -693,6 +695,33 @@ def closed_loop_base_to_tip(params, frequencies_hz, h11, h12, h21, h22):
         raise ValueError("1 - H22 K is zero at some frequency; the closed "
                          "loop is singular there")
     return h11 + h12 * k * h21 / return_difference
+
+
+H0_RANGE_FACTOR = 10.0  # how far h0 may be from the model's or identified H0, either way
+
+
+def h0_range(design_h0, factor=H0_RANGE_FACTOR):
+    """The values of h0 [V/V] that make sense for a plant whose H0 is about ``design_h0``
+    (the model's or the identified value, nonzero): its sign, and a magnitude within
+    ``factor`` of it. K scales with 1/h0, so the loop gain at DC is g H0 / h0: an h0 far
+    off (1e9) leaves a PPF that does nothing, and one of the wrong sign feeds back
+    negatively.
+
+    Returns
+    -------
+    (float, float)
+        The lower and upper end [V/V], both allowed.
+    """
+    return tuple(sorted((design_h0 / factor, design_h0 * factor)))
+
+
+def check_h0(h0, design_h0, factor=H0_RANGE_FACTOR):
+    """Raise ValueError naming h0 when it is outside :func:`h0_range` of ``design_h0``."""
+    low, high = h0_range(design_h0, factor)
+    if not low <= h0 <= high:
+        raise ValueError(f"h0 = {h0!r} V/V is outside [{low:.6g}, {high:.6g}]: it must have "
+                         f"the sign of the model's H0 ({design_h0:.6g} V/V) and be within a "
+                         f"factor of {factor:g} of it")
 
 
 class SwitchedPPF:

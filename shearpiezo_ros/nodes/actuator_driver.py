@@ -11,8 +11,10 @@ import time
 from diagnostic_msgs.msg import DiagnosticStatus
 
 from shearpiezo_ros import hardware, topics
-from shearpiezo_ros.actuator_safety import ActuatorLimits, ActuatorSafety, ArmState
+from shearpiezo_ros.actuator_safety import (ActuatorLimits, ActuatorSafety, ArmState,
+                                            min_slew_rate_v_per_s)
 from shearpiezo_ros.nodes.common import RateMeter, RigNode, main_for
+from shearpiezo_ros.param_values import Bounds
 from shearpiezo_ros.sample_sync import DriverCore, ScanWatchdog
 
 # A command may lead the newest scan tick by this many periods (its own tick, and in
@@ -28,10 +30,14 @@ class ActuatorDriver(RigNode):
         super().__init__('actuator_driver', **kwargs)
         self.declare_backend()
         self.declare_sample_rate()
-        self.declare('voltage_limit_v', 200.0, 'operator limit at the actuator [V]; the '
-                     'hardware ceiling (200 V from DAC and amplifier, 320 V field limit) '
-                     'always applies', bounds=(0.0, 320.0))
-        self.declare('slew_rate_v_per_s', 1e5, 'maximum rate of change [V/s]', bounds=(0.0, 1e7))
+        self.declare('voltage_limit_v', 200.0, 'operator limit at the actuator [V], 0 < '
+                     'limit <= 320; the hardware ceiling (200 V from DAC and amplifier, 320 V '
+                     'field limit) always applies', bounds=Bounds(0.0, 320.0, low_open=True))
+        lowest = min_slew_rate_v_per_s(ActuatorLimits(), self.get_parameter(
+            'sample_rate_hz').value)
+        self.declare('slew_rate_v_per_s', 1e5, f'maximum rate of change [V/s], {lowest:g} '
+                     'to 1e7 (at least two DAC codes per sample period)',
+                     bounds=(lowest, 1e7))
         self.declare('watchdog_periods', 20, 'periods without a command before ramping to 0 V',
                      bounds=(1, 100000))
         self.declare('auto_arm', False, 'arm at start (refused unless backend is simulation)',

@@ -16,7 +16,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 SetParametersResult)
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
@@ -25,7 +25,7 @@ from rclpy.task import Future
 from shearpiezo_ros import params_files, signals, topics
 from shearpiezo_ros.nodes.parameter_log import ParameterLog
 from shearpiezo_ros.nodes.start_condition import NamedSubscribers
-from shearpiezo_ros.param_values import TYPE_NAMES
+from shearpiezo_ros.param_values import TYPE_NAMES, Bounds
 
 STEADY = ClockType.STEADY_TIME
 SWITCH_INTERVAL_S = 2e-4  # GIL hand-over request interval while the graph spins
@@ -49,25 +49,34 @@ class RigNode(Node):
     def __init__(self, name, **kwargs):
         super().__init__(name, **kwargs)
         self._declared = []
+        self._bounds = {}  # name -> Bounds
         self.finished = Future()  # done when the node's run is over (sim_node's duration)
         self._declare_checked('executor', 'events', ParameterDescriptor(
             description="'events' (rclpy.experimental.EventsExecutor) or 'single'",
             read_only=True))
 
     # -- parameters ------------------------------------------------------------------
-    def declare(self, name, default, description, *, read_only=False, bounds=None):
-        """Declare a parameter with a descriptor; ``bounds`` = (low, high) inclusive."""
-        descriptor = ParameterDescriptor(description=description, read_only=read_only)
+    def declare(self, name, default, description, *, read_only=False, bounds=None,
+                constraints=''):
+        """Declare a parameter with a descriptor; ``bounds`` = (low, high) inclusive, or a
+        :class:`Bounds` with open ends; ``constraints``: what else the node checks, in
+        words (the descriptor's ``additional_constraints``)."""
+        descriptor = ParameterDescriptor(description=description, read_only=read_only,
+                                         additional_constraints=constraints)
+        if bounds is not None:
+            bounds = bounds if isinstance(bounds, Bounds) else Bounds(*bounds)
+            self._bounds[name] = bounds
         if bounds is not None and isinstance(default, float):
+            from_value, to_value = bounds.declared()
             descriptor.floating_point_range = [
-                FloatingPointRange(from_value=float(bounds[0]), to_value=float(bounds[1]))]
+                FloatingPointRange(from_value=from_value, to_value=to_value)]
         elif bounds is not None and isinstance(default, int) and not isinstance(default, bool):
             descriptor.integer_range = [
-                IntegerRange(from_value=int(bounds[0]), to_value=int(bounds[1]), step=1)]
-        self._declare_checked(name, default, descriptor, bounds)
+                IntegerRange(from_value=int(bounds.low), to_value=int(bounds.high), step=1)]
+        self._declare_checked(name, default, descriptor)
         self._declared.append(name)
 
-    def _declare_checked(self, name, default, descriptor, bounds=None):
+    def _declare_checked(self, name, default, descriptor):
         """declare_parameter, with an integer override widened for a double (``gain: 1``)
         and a refused override as one ValueError line naming parameter, value and range
         (the caller names the node)."""
@@ -76,6 +85,8 @@ class RigNode(Node):
                 and override.type_ == Parameter.Type.INTEGER):
             override = self._parameter_overrides[name] = Parameter(
                 name, value=float(override.value))
+        if override is not None and (reason := self._out_of_bounds(override)):
+            raise ValueError(reason)  # exactly: rclpy's range check has a tolerance
         try:
             self.declare_parameter(name, default, descriptor)
         except InvalidParameterTypeException:
@@ -84,11 +95,14 @@ class RigNode(Node):
                 f"parameter '{name}' must be a "
                 f"{TYPE_NAMES.get(type(default), type(default).__name__)}, got {given!r} "
                 f"({TYPE_NAMES.get(type(given), type(given).__name__)})") from None
-        except InvalidParameterValueException:
-            allowed = (f'the allowed range is [{bounds[0]}, {bounds[1]}]' if bounds
-                       else 'refused')
-            raise ValueError(f"parameter '{name}' = {getattr(override, 'value', default)!r}: "
-                             f'{allowed}') from None
+
+    def _out_of_bounds(self, parameter):
+        """The reason ``parameter``'s value is outside its declared bounds, or ''."""
+        bounds, value = self._bounds.get(parameter.name), parameter.value
+        if (bounds is None or isinstance(value, bool)
+                or not isinstance(value, (int, float)) or value in bounds):
+            return ''
+        return f"parameter '{parameter.name}' = {value!r}: the allowed range is {bounds}"
 
     def declared_names(self):
         """Every parameter this node declares (the schema its params-file section is
@@ -129,6 +143,9 @@ class RigNode(Node):
             names = ', '.join(repr(name) for name in undeclared)
             return SetParametersResult(successful=False, reason=(
                 f'parameter {names} is not declared on {self.get_fully_qualified_name()}'))
+        outside = [reason for reason in map(self._out_of_bounds, parameter_list) if reason]
+        if outside:
+            return SetParametersResult(successful=False, reason=outside[0])
         return super().set_parameters_atomically(parameter_list)
 
     def apply(self, values):
@@ -308,13 +325,14 @@ def main_for(*node_classes, args=None):
     """
     argv = list(sys.argv if args is None else args)
     prog = os.path.basename(argv[0]) if argv else node_classes[0].__name__
+    strict = strict_option(prog, argv)
     signals.keep_discovery_local()
     previous = signals.install()  # until spin_nodes takes over: raise signals.Stopped
     nodes = None
     try:
         signals.die_with_graph()
         signals.wait_for_go()
-        nodes = start_nodes(prog, node_classes, argv)
+        nodes = start_nodes(prog, node_classes, argv, strict)
         spin_nodes(nodes, nodes[0].get_parameter('executor').value)
     except signals.Stopped as stopped:
         if nodes is None and stopped.signum == signal.SIGINT:
@@ -325,7 +343,31 @@ def main_for(*node_classes, args=None):
         rclpy.try_shutdown()
 
 
-def start_nodes(prog, node_classes, argv):
+def strict_option(prog, argv):
+    """Whether ``argv`` (a node's command line) holds ``--strict``: the one option a node
+    takes besides its ROS arguments (``--ros-args ...``, up to a ``--``). ``--help`` prints
+    the usage and exits; anything else is one line on stderr and SystemExit(2)."""
+    usage = f'usage: {prog} [--strict] [--ros-args ROS_ARGUMENTS... [--]]'
+    try:
+        options = rclpy.utilities.remove_ros_args(argv)[1:]
+    except RuntimeError as error:  # rcl's reason, without its source location
+        _refuse(prog, f"bad ROS arguments: {str(error).split(', at ')[0]}", usage)
+    for arg in options:
+        if arg in ('-h', '--help'):
+            print(f'{usage}\n  --strict  refuse params-file entries this node would ignore')
+            raise SystemExit(0)
+        if arg != '--strict':
+            _refuse(prog, f"unrecognized argument '{arg}'", usage)
+    return '--strict' in options
+
+
+def _refuse(prog, reason, usage):
+    shown = ''.join(c if c.isprintable() else repr(c)[1:-1] for c in reason)
+    print(f'{prog}: error: {shown} ({usage})', file=sys.stderr)
+    raise SystemExit(2)
+
+
+def start_nodes(prog, node_classes, argv, strict):
     """rclpy initialised from ``argv`` and the nodes built and checked; a failure with a
     reason is one line on stderr and SystemExit(2)."""
     paths = params_files.paths_in(argv)
@@ -334,8 +376,7 @@ def start_nodes(prog, node_classes, argv):
             params_files.sections(path)
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
         nodes = [cls() for cls in node_classes]
-        report_params_file_problems(
-            prog, paths, nodes, strict='--strict' in rclpy.utilities.remove_ros_args(argv)[1:])
+        report_params_file_problems(prog, paths, nodes, strict)
         return nodes
     except (ValueError, RuntimeError, FileNotFoundError) as error:
         print(f'{prog}: error: {error}', file=sys.stderr)

@@ -10,8 +10,9 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
 
-from shearpiezo_ros import model_defaults, topics
+from shearpiezo_ros import model_defaults, ppf, topics
 from shearpiezo_ros.nodes.common import RateMeter, RigNode, main_for
+from shearpiezo_ros.param_values import Bounds
 from shearpiezo_ros.ppf import SwitchedPPF
 
 _FROM_MODEL = ('frequency_hz', 'h0')  # 0 means the model's f1, H0
@@ -25,15 +26,25 @@ class PpfControllerNode(RigNode):
         self.declare_sample_rate()
         self.declare('model_file', 'beam_model.npz', 'reduced model giving the defaults of '
                      'frequency_hz and h0', read_only=True)
+        # Read at start, so that a bad file is one line naming it (ValueError), not a
+        # refused frequency_hz = 0 later.
+        self.design = dict(zip(_FROM_MODEL, model_defaults.first_mode_and_h0(
+            self.get_parameter('model_file').value)))
         self.declare('enabled', False, 'close the loop; when false the command is 0 V and '
                      'the filter restarts from rest when enabled (bumpless)')
-        self.declare('gain', 0.3, 'PPF gain g, 0 <= g < 1', bounds=(0.0, 1.0))
-        self.declare('damping', 0.3, 'filter damping zeta_f > 0', bounds=(0.0, 10.0))
+        self.declare('gain', 0.3, 'PPF gain g, 0 <= g < 1',
+                     bounds=Bounds(0.0, 1.0, high_open=True))
+        self.declare('damping', 0.3, 'filter damping zeta_f, 0 < zeta_f <= 10',
+                     bounds=Bounds(0.0, 10.0, low_open=True))
         self.declare('frequency_hz', 0.0, 'filter frequency f_f [Hz] (0: the model\'s f1)')
-        self.declare('h0', 0.0, 'low-frequency gain of H22 = V_s/V_a [V/V] (0: the model\'s)')
-        self.declare('output_limit_v', 200.0, 'controller output saturation [V] (the '
-                     'driver enforces the actuator limits regardless)', read_only=True,
-                     bounds=(0.0, 1000.0))
+        low, high = ppf.h0_range(self.design['h0'])
+        self.declare('h0', 0.0, 'low-frequency gain of H22 = V_s/V_a [V/V] (0: the model\'s)',
+                     constraints=f'0, or in [{low:.6g}, {high:.6g}]: the sign of the model\'s '
+                     f'H0 ({self.design["h0"]:.6g}) and within a factor of '
+                     f'{ppf.H0_RANGE_FACTOR:g} of it')
+        self.declare('output_limit_v', 200.0, 'controller output saturation [V], 0 < limit '
+                     '<= 1000 (the driver enforces the actuator limits regardless)',
+                     read_only=True, bounds=Bounds(0.0, 1000.0, low_open=True))
         self.declare('state_decimation', 20, 'publish /controller/state every N samples',
                      bounds=(1, 100000))
         self.rate = RateMeter()
@@ -51,22 +62,13 @@ class PpfControllerNode(RigNode):
 
     def _zeros_from_model(self, parameters):
         """Before a change is validated: frequency_hz = 0 or h0 = 0 become the model's f1 or
-        H0. A model that cannot be read leaves the 0, which the core then refuses."""
-        zeros = {p.name for p in parameters if p.name in _FROM_MODEL
-                 and p.type_ == Parameter.Type.DOUBLE and p.value == 0.0}
-        if not zeros:
-            return parameters
-        model_file = self.get_parameter('model_file').value
-        try:
-            design = dict(zip(_FROM_MODEL, model_defaults.first_mode_and_h0(model_file)))
-        except ValueError as error:
-            self.get_logger().error(f'{" and ".join(sorted(zeros))} = 0 take the model\'s '
-                                    f'value, but: {error}')
-            return parameters
-        return [Parameter(p.name, value=design[p.name]) if p.name in zeros else p
-                for p in parameters]
+        H0."""
+        return [Parameter(p.name, value=self.design[p.name])
+                if p.name in _FROM_MODEL and p.type_ == Parameter.Type.DOUBLE and p.value == 0.0
+                else p for p in parameters]
 
     def apply(self, values):
+        ppf.check_h0(values['h0'], self.design['h0'])
         if self.core is None:
             self.core = SwitchedPPF(values)
         else:

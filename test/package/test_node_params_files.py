@@ -10,6 +10,7 @@ import time
 import pytest
 
 from harness.processes import executable, wait_until
+from shearpiezo_ros import paths
 from shearpiezo_ros.param_client import ParameterClient
 
 SHEARPIEZO = os.path.join(os.path.dirname(sys.executable), 'shearpiezo')
@@ -23,9 +24,9 @@ def params_file(tmp_path, node, **params):
     return str(path)
 
 
-def run_node(name, *args, timeout=START_TIMEOUT_S):
+def run_node(name, *args, timeout=START_TIMEOUT_S, cwd=None):
     return subprocess.run([str(executable(name)), *args], capture_output=True, text=True,
-                          timeout=timeout)
+                          timeout=timeout, cwd=cwd)
 
 
 def assert_one_line(run, *words):
@@ -37,8 +38,8 @@ def assert_one_line(run, *words):
 
 
 @pytest.mark.parametrize('node, params, words', [
-    ('ppf_controller', {'gain': 1.5}, ("'gain'", '1.5', '[0.0, 1.0]')),
-    ('actuator_driver', {'voltage_limit_v': 400}, ("'voltage_limit_v'", '400', '[0.0, 320.0]')),
+    ('ppf_controller', {'gain': 1.5}, ("'gain'", '1.5', '[0.0, 1.0)')),
+    ('actuator_driver', {'voltage_limit_v': 400}, ("'voltage_limit_v'", '400', '(0.0, 320.0]')),
     ('ppf_controller', {'gain': 'high'}, ("'gain'", 'double', "'high'")),
     ('tip_laser', {'seed': 1.5}, ("'seed'", 'integer', '1.5')),
     ('sim_node', {'lockstep': 'maybe'}, ("'lockstep'", 'bool', "'maybe'")),
@@ -138,3 +139,61 @@ def test_setting_an_undeclared_parameter_is_refused_with_its_name():
         node.destroy_node()
     finally:
         context.try_shutdown()
+
+
+DUPLICATE_GAIN = 'ppf_controller:\n  ros__parameters:\n    gain: 0.1\n    gain: 0.5\n'
+
+
+def test_a_parameter_given_twice_stops_the_node_in_one_line(tmp_path):
+    path = tmp_path / 'params.yaml'
+    path.write_text(DUPLICATE_GAIN)
+    run = run_node('ppf_controller', '--ros-args', '--params-file', str(path))
+    assert_one_line(run, 'ppf_controller: error:', str(path), "'ppf_controller'", "'gain'",
+                    'twice', 'lines 3 and 4')
+
+
+def test_graph_up_refuses_a_section_given_twice_before_it_starts_a_node(tmp_path):
+    config = tmp_path / 'params.yaml'
+    config.write_text(DUPLICATE_GAIN.replace('    gain: 0.5\n', '')
+                      + 'ppf_controller:\n  ros__parameters:\n    damping: 0.5\n')
+    run = subprocess.run([SHEARPIEZO, 'graph', 'up', '--config', str(config)],
+                         capture_output=True, text=True, timeout=START_TIMEOUT_S)
+    assert run.returncode == 2 and 'Traceback' not in run.stderr, run.stderr
+    assert run.stderr.splitlines() == [
+        f"shearpiezo graph: error: params file {config}: section 'ppf_controller' is given "
+        'twice (lines 1 and 4); give it once'], run.stderr
+
+
+@pytest.mark.parametrize('content', ['', 'random', 'truncated', 'directory'])
+def test_a_bad_model_file_is_one_line_naming_it_and_its_fault(tmp_path, content):
+    """What sim_node says of the same file, and not a word about frequency_hz or h0."""
+    path = tmp_path / 'model.npz'
+    if content == 'directory':
+        path.mkdir()
+    else:
+        whole = (paths.config_path('beam_model.npz')).read_bytes()
+        path.write_bytes({'': b'', 'random': bytes(range(256)) * 4,
+                          'truncated': whole[:len(whole) // 2]}[content])
+    faults = []
+    for node in ('ppf_controller', 'sim_node'):
+        run = run_node(node, '--ros-args', '-p', f'model_file:={path}')
+        assert_one_line(run, f'{node}: error:', str(path))
+        faults.append(run.stderr.split(f'{node}: error: ', 1)[1])
+    assert faults[0] == faults[1]
+    assert 'frequency_hz' not in faults[0] and 'h0' not in faults[0]
+
+
+@pytest.mark.parametrize('args', [['--frob'], ['-x'], ['extra'], ['--ros-args', '--', '--frob'],
+                                  ['--strict', '--strict=yes']])
+def test_an_unknown_option_is_refused_in_one_line(args):
+    run = run_node('ppf_controller', *args, timeout=60)
+    assert_one_line(run, 'ppf_controller: error:', repr(args[-1]), '--strict', '--ros-args')
+
+
+@pytest.mark.parametrize('node', ['sim_node', 'actuator_driver', 'sensor_acquisition',
+                                  'tip_laser', 'bag_recorder', 'bag_player'])
+def test_every_node_refuses_an_unknown_option(node, tmp_path):
+    """Before it does anything (a recorder that ran would leave a bag in its directory)."""
+    assert_one_line(run_node(node, '--frob', timeout=60, cwd=tmp_path), f'{node}: error:',
+                    "'--frob'")
+    assert list(tmp_path.iterdir()) == []

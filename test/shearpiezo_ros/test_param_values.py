@@ -4,6 +4,7 @@ import math
 import pytest
 from hypothesis import given, strategies as st
 
+from shearpiezo_ros import param_values
 from shearpiezo_ros.param_values import INT64, TYPE_NAMES, describe, parse
 
 SCALARS = ('bool', 'integer', 'double', 'string')
@@ -122,3 +123,22 @@ def test_every_double_survives_its_text_forms(x):
 def test_every_int64_survives_its_text(i):
     assert parse('seed', str(i), 'integer') == i
     assert parse('gain', str(i), 'double') == float(i)
+
+
+finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
+
+
+@given(finite, finite, st.booleans(), st.booleans(), finite)
+def test_the_declared_range_of_bounds_holds_exactly_the_allowed_values(a, b, low_open, high_open,
+                                                                     value):
+    low, high = sorted((a, b))
+    bounds = param_values.Bounds(low, high, low_open, high_open)
+    from_value, to_value = bounds.declared()
+    if from_value <= to_value:  # else nothing is allowed (an open end on an empty range)
+        assert from_value in bounds and to_value in bounds
+    assert (value in bounds) == (from_value <= value <= to_value)
+
+
+def test_bounds_show_their_open_ends():
+    assert str(param_values.Bounds(0.0, 1.0, high_open=True)) == '[0.0, 1.0)'
+    assert str(param_values.Bounds(0.0, 10.0, low_open=True)) == '(0.0, 10.0]'

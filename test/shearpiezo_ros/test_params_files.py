@@ -131,3 +131,52 @@ def test_no_bytes_raise_anything_but_a_value_error(tmp_path_factory, data):
         params_files.problems([str(path)], SCHEMA)
     except ValueError as error:
         assert '\n' not in str(error)
+
+
+@pytest.mark.parametrize('text, words', [
+    ('ppf_controller:\n  ros__parameters:\n    gain: 0.3\n    damping: 0.3\n    gain: 0.5\n',
+     ("'ppf_controller'", "'gain'", 'lines 3 and 5')),
+    ('ppf_controller:\n  ros__parameters:\n    gain: 0.3\n'
+     'ppf_controller:\n  ros__parameters:\n    damping: 0.5\n',
+     ("'ppf_controller'", 'lines 1 and 4')),
+    ('sim_node:\n  ros__parameters:\n    disturbance:\n      mode: sine\n      mode: off\n',
+     ("'sim_node'", "'disturbance.mode'", 'lines 4 and 5')),
+    ('sim_node:\n  ros__parameters:\n    disturbance.mode: sine\n    disturbance:\n'
+     '      mode: off\n', ("'sim_node'", "'disturbance.mode'", 'twice')),
+    ('ppf_controller:\n  ros__parameters:\n    gain: 0.3\n'
+     '/ppf_controller:\n  ros__parameters:\n    damping: 0.5\n',
+     ("'/ppf_controller'", "'ppf_controller'", 'twice')),
+])
+def test_a_key_given_twice_is_refused_naming_file_node_and_key(tmp_path, text, words):
+    """rcl and a plain YAML loader take the last of two equal keys: the first is lost."""
+    path = write(tmp_path, text)
+    with pytest.raises(ValueError) as error:
+        params_files.sections(path)
+    message = str(error.value)
+    assert message.startswith(f'params file {path}:') and '\n' not in message, message
+    for word in words:
+        assert word in message, message
+
+
+def test_equal_names_in_different_sections_are_no_duplicates(tmp_path):
+    path = write(tmp_path, 'ppf_controller:\n  ros__parameters:\n    seed: 1\n'
+                           'tip_laser:\n  ros__parameters:\n    seed: 1\n'
+                           'sim_node:\n  ros__parameters:\n    seed: 2\n'
+                           '    disturbance:\n      seed: 3\n')
+    assert [name for name, _ in params_files.sections(path)] == [
+        'ppf_controller', 'tip_laser', 'sim_node']
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.sampled_from(['gain', 'damping', 'h0', 'enabled']), min_size=1, max_size=6))
+def test_a_section_is_refused_exactly_when_a_name_repeats(tmp_path_factory, names):
+    path = tmp_path_factory.mktemp('p') / 'f.yaml'
+    path.write_text('ppf_controller:\n  ros__parameters:\n'
+                    + ''.join(f'    {name}: {i}\n' for i, name in enumerate(names)))
+    repeated = len(set(names)) < len(names)
+    try:
+        found = params_files.sections(str(path))
+    except ValueError as error:
+        assert repeated and 'twice' in str(error), str(error)
+    else:
+        assert not repeated and found == [('ppf_controller', {n: names.index(n) for n in names})]

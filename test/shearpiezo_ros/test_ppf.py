@@ -9,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import signal
 
+from shearpiezo_ros import ppf
 from shearpiezo_ros.ppf import (
     PPFController,
     PPFParameters,
@@ -523,3 +524,22 @@ def test_closed_loop_rejects_mismatched_shapes():
     with pytest.raises(ValueError, match="h21"):
         closed_loop_base_to_tip(paper_params(), [1.0, 2.0], [1, 1], [1, 1],
                                 [1], [1, 1])
+
+
+@given(st.floats(min_value=1e-12, max_value=1e3), st.sampled_from([-1.0, 1.0]),
+       st.floats(min_value=-1e12, max_value=1e12, allow_nan=False))
+def test_h0_is_allowed_exactly_with_the_design_sign_within_the_factor(magnitude, sign, h0):
+    design = sign * magnitude
+    low, high = ppf.h0_range(design)
+    assert low <= design <= high and low * high > 0
+    inside = h0 * design > 0 and magnitude / ppf.H0_RANGE_FACTOR <= abs(h0) <= (
+        magnitude * ppf.H0_RANGE_FACTOR)
+    if low <= h0 <= high:
+        ppf.check_h0(h0, design)
+        assert inside or math.isclose(abs(h0), magnitude / ppf.H0_RANGE_FACTOR) or \
+            math.isclose(abs(h0), magnitude * ppf.H0_RANGE_FACTOR)
+    else:
+        with pytest.raises(ValueError, match=r'^h0 = .* V/V is outside'):
+            ppf.check_h0(h0, design)
+    ppf.check_h0(low, design)
+    ppf.check_h0(high, design)

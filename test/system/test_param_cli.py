@@ -3,6 +3,7 @@ subprocess, against the live graph (separate processes on loopback).
 
 The words are ``ros2 param``'s; every failure is one line on stderr and exit status 1.
 """
+import math
 import os
 import subprocess
 import sys
@@ -11,7 +12,7 @@ import pytest
 
 from harness.graph import RIG_NODES, start_graph
 from harness.processes import ProcessGroup, wait_until
-from shearpiezo_ros import model_defaults, topics
+from shearpiezo_ros import model_defaults, ppf as ppf_core, topics
 from shearpiezo_ros.param_client import ParameterClient
 
 SHEARPIEZO = os.path.join(os.path.dirname(sys.executable), 'shearpiezo')
@@ -158,3 +159,43 @@ def test_zero_at_runtime_takes_the_models_value_and_get_shows_it(ppf, probe_node
     finally:
         probe_node.destroy_subscription(sub)
         ppf.set(name, before)
+
+
+def test_an_h0_far_from_the_models_is_refused_naming_the_range(ppf):
+    """h0 = 1e9 would scale the command by 1e-14 and PPF would stop acting, silently."""
+    model_h0 = model_defaults.first_mode_and_h0('beam_model.npz')[1]
+    low, high = ppf_core.h0_range(model_h0)
+    before = ppf.get('h0')
+    for text in ('1e9', str(-model_h0), str(low * 1.001), str(high * 0.999)):
+        done = param('set', PPF, 'h0', text)
+        assert done.returncode == 1 and done.stderr.startswith(
+            f'Setting parameter failed: h0 = {float(text)!r} V/V is outside '
+            f'[{low:.6g}, {high:.6g}]'), done.stderr
+        assert ppf.get('h0') == before
+    try:
+        for edge in (low, high):
+            assert param('set', PPF, 'h0', repr(edge)).returncode == 0
+            assert ppf.get('h0') == edge
+    finally:
+        ppf.set('h0', before)
+
+
+@pytest.mark.parametrize('node, name', [(PPF, 'gain'), (PPF, 'damping'),
+                                        ('/actuator_driver', 'voltage_limit_v'),
+                                        ('/actuator_driver', 'slew_rate_v_per_s')])
+def test_the_declared_range_is_what_set_accepts(graph, node, name):
+    """Both ends of the descriptor's range are accepted, the next doubles outside refused
+    (a range that says Max 1.0 where 1.0 is refused misleads every tool that reads it)."""
+    from rcl_interfaces.srv import DescribeParameters
+    with ParameterClient(node, timeout_s=20.0) as client:
+        described = client._call(DescribeParameters, 'describe_parameters',
+                                 DescribeParameters.Request(names=[name])).descriptors[0]
+        ends = described.floating_point_range[0]
+        before = client.get(name)
+        try:
+            for inside, outside in ((ends.from_value, -math.inf), (ends.to_value, math.inf)):
+                assert client.set(name, inside) == (True, '')
+                refused, reason = client.set(name, math.nextafter(inside, outside))
+                assert not refused and name in reason, reason
+        finally:
+            client.set(name, before)
