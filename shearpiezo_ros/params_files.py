@@ -17,6 +17,8 @@ import tempfile
 
 import yaml
 
+from shearpiezo_ros.sample_sync import DEFAULT_SAMPLE_RATE_HZ
+
 # The rig's nodes, in the order `graph up` starts them (sim_node last: it waits for the
 # others before it steps). Each node's name is its executable's name.
 NODE_NAMES = ('actuator_driver', 'ppf_controller', 'sensor_acquisition', 'tip_laser',
@@ -206,3 +208,39 @@ def problems(paths, schema):
 def _suggestion(word, choices):
     close = difflib.get_close_matches(str(word), sorted(choices), n=1)
     return f' (did you mean {close[0]!r}?)' if close else ''
+
+
+RATE = 'sample_rate_hz'
+CLOCK_NODE = 'sim_node'  # the scan clock: every other node runs at its rate
+
+
+def sample_rates(paths, nodes=NODE_NAMES):
+    """``{node: sample_rate_hz}`` the params files at ``paths`` give each of ``nodes``, as
+    rcl resolves them: a node's own section wins over a wildcard, a later file over an
+    earlier one; the default where no file says (a value that is no number is left to
+    the node to refuse)."""
+    own, wildcard = {}, None
+    for path in paths:
+        for section, params in sections(path):
+            value = params.get(RATE)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                continue
+            node = node_of(section)
+            if node is None:
+                wildcard = float(value)
+            else:
+                own[node] = float(value)
+    fallback = DEFAULT_SAMPLE_RATE_HZ if wildcard is None else wildcard
+    return {node: own.get(node, fallback) for node in nodes}
+
+
+def check_sample_rates(paths):
+    """Raise ValueError, one line naming the files and the rates, when the rig's nodes
+    would not all run at the scan clock's (sim_node's) sample rate."""
+    rates = sample_rates(paths)
+    clock_hz = rates[CLOCK_NODE]
+    others = [f'{node} {rate:g} Hz' for node, rate in rates.items() if rate != clock_hz]
+    if others:
+        raise ValueError(f'params file {", ".join(map(str, paths))}: {RATE} disagrees: '
+                         f'{", ".join(others)}, but the scan clock ({CLOCK_NODE}) runs at '
+                         f'{clock_hz:g} Hz; give every node the same rate')

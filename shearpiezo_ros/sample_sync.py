@@ -17,7 +17,15 @@ clock restarted or jumped back; more scan ticks between two answers than a comma
 lead by means ticks closer than a period (a second clock, a broken one). Either is a clock
 fault: the ticker reports it, answers that tick at once and follows the clock from there,
 so ticks go on whatever the clock does. A repeated scan tick is a duplicate, not a sample.
+
+Every node runs at the scan clock's rate: :class:`SampleRateCheck` compares the stamps a
+node receives with its own ``sample_rate_hz``.
 """
+import math
+
+DEFAULT_SAMPLE_RATE_HZ = 2000.0  # every node's sample_rate_hz unless a params file says
+RATE_CHECK_SPACINGS = 16  # stamp spacings a node looks at, from its first sample on
+RATE_TOLERANCE = 0.01  # relative: a stamp spacing this close to the period agrees
 
 
 class SampleTicker:
@@ -205,3 +213,55 @@ class DriverCore:
         """Latch the safety core's fault (ramp to 0 V, re-arm to clear)."""
         self._on_fault(reason)
         self.safety.fault(reason)
+
+
+class SampleRateCheck:
+    """Do the stamps of a per-sample stream come 1 / ``sample_rate_hz`` apart?
+
+    A node discretises its filters, slew limit and noise with its own ``sample_rate_hz``;
+    fed samples of another rate it would act wrongly without a word. The check looks at
+    the first ``spacings`` positive stamp spacings (a duplicate or a clock going back is no
+    spacing): one closer than a period means a faster clock at once; the closest of them
+    all further than a period, a slower one (a single gap is a lost sample, not a rate).
+
+    Parameters
+    ----------
+    sample_rate_hz : float
+        The node's rate [Hz], > 0.
+    topic_name : str
+        The stream's topic, for the reason.
+    """
+
+    def __init__(self, sample_rate_hz, topic_name, spacings=RATE_CHECK_SPACINGS,
+                 tolerance=RATE_TOLERANCE):
+        self.sample_rate_hz = sample_rate_hz
+        self.topic_name = topic_name
+        self._period_ns = 1e9 / sample_rate_hz
+        self._tolerance = tolerance
+        self._left = spacings
+        self._last = None
+        self._closest_ns = math.inf
+        self.reason = ''  #: why the rates disagree ('' while they agree or cannot tell yet)
+
+    @property
+    def done(self):
+        """True once the rates were found to agree or to disagree."""
+        return self._left == 0 or bool(self.reason)
+
+    def on_stamp(self, stamp_ns):
+        """Note one sample's stamp [ns]; returns False when the rates disagree."""
+        if self.done:
+            return not self.reason
+        last, self._last = self._last, stamp_ns
+        if last is None or stamp_ns <= last:
+            return True
+        self._closest_ns = min(self._closest_ns, stamp_ns - last)
+        self._left -= 1
+        off = self._closest_ns / self._period_ns - 1.0
+        if off < -self._tolerance or (self._left == 0 and off > self._tolerance):
+            self.reason = (
+                f'sample_rate_hz is {self.sample_rate_hz:g} Hz, but the samples on '
+                f'{self.topic_name} come {self._closest_ns * 1e-6:.6g} ms apart '
+                f'({1e9 / self._closest_ns:.6g} Hz): every node must run at the rate of '
+                'the scan clock')
+        return not self.reason

@@ -72,6 +72,7 @@ def run_up(args):
         raise FileNotFoundError(f'--config {config}: no such file')
     signals.keep_discovery_local()
     check_sections(config, args.strict)
+    params_files.check_sample_rates([config])
     with claim_domain() as claim:
         check = DiscoveryCheck()
         check.start()

@@ -57,7 +57,8 @@ class ActuatorDriver(RigNode):
         self.scan_watchdog = ScanWatchdog(values['scan_timeout_s'])
         self._ramp_timer = None
         self.subscribe_scalar(topics.ACTUATOR_COMMAND, self._on_command)
-        self.subscribe_clock(topics.SAMPLE_CLOCK, self.core.on_clock)
+        self._rate_ok = self.sample_rate_check(topics.SAMPLE_CLOCK)
+        self.subscribe_clock(topics.SAMPLE_CLOCK, self._on_clock)
         for service, handler in ((topics.ARM, self._arm), (topics.DISARM, self._disarm),
                                  (topics.EMERGENCY_STOP, self._estop)):
             self.create_service(service.type, service.name, handler)
@@ -76,8 +77,13 @@ class ActuatorDriver(RigNode):
         except ValueError as error:
             raise ValueError(_parameter_names(str(error))) from None
 
+    def _on_clock(self, stamp_ns):
+        if self._rate_ok(stamp_ns):  # a scan clock of another rate stops the driver
+            self.core.on_clock(stamp_ns)
+
     def _on_command(self, stamp_ns, command_v, _):
-        self.core.on_command(stamp_ns, command_v)
+        if not self.failure:
+            self.core.on_command(stamp_ns, command_v)
 
     def _publish(self, applied_v, stamp_ns):
         self.rate.tick()

@@ -26,6 +26,7 @@ from shearpiezo_ros import params_files, signals, topics
 from shearpiezo_ros.nodes.parameter_log import ParameterLog
 from shearpiezo_ros.nodes.start_condition import NamedSubscribers
 from shearpiezo_ros.param_values import TYPE_NAMES, Bounds
+from shearpiezo_ros.sample_sync import DEFAULT_SAMPLE_RATE_HZ, SampleRateCheck
 
 STEADY = ClockType.STEADY_TIME
 SWITCH_INTERVAL_S = 2e-4  # GIL hand-over request interval while the graph spins
@@ -51,6 +52,7 @@ class RigNode(Node):
         self._declared = []
         self._bounds = {}  # name -> Bounds
         self.finished = Future()  # done when the node's run is over (sim_node's duration)
+        self.failure = ''  # why the node stopped its run (see fail)
         self._declare_checked('executor', 'events', ParameterDescriptor(
             description="'events' (rclpy.experimental.EventsExecutor) or 'single'",
             read_only=True))
@@ -111,8 +113,30 @@ class RigNode(Node):
 
     def declare_sample_rate(self):
         """The control rate every sample-driven node shares (fixed while running)."""
-        self.declare('sample_rate_hz', 2000.0, 'control rate [Hz]', read_only=True,
-                     bounds=(1.0, 100000.0))
+        self.declare('sample_rate_hz', DEFAULT_SAMPLE_RATE_HZ, 'control rate [Hz], the scan '
+                     "clock's", read_only=True, bounds=(1.0, 100000.0))
+
+    def sample_rate_check(self, topic):
+        """``ok(stamp_ns)`` for each sample of ``topic``: False, and the node fails (see
+        :meth:`fail`), when the stamps disagree with ``sample_rate_hz``."""
+        check = SampleRateCheck(self.get_parameter('sample_rate_hz').value, topic.name)
+
+        def ok(stamp_ns):
+            if check.done:
+                return not check.reason
+            if not check.on_stamp(stamp_ns):
+                self.fail(check.reason)
+            return not check.reason
+
+        return ok
+
+    def fail(self, reason):
+        """End the node's run: :func:`spin_nodes` stops every node it spins and raises
+        :class:`RunFailed` with ``reason``."""
+        if not self.failure:
+            self.failure = reason
+        if not self.finished.done():
+            self.finished.set_result(True)
 
     def declare_backend(self):
         """Which hardware a rig node talks to; see ``shearpiezo_ros.hardware``."""
@@ -224,6 +248,14 @@ class RigNode(Node):
         """Called once before the node is destroyed; the driver uses it to go to 0 V."""
 
 
+class RunFailed(ValueError):
+    """A node ended its run for ``reason`` (:meth:`RigNode.fail`); ``node`` is its name."""
+
+    def __init__(self, node, reason):
+        super().__init__(f'{node}: {reason}')
+        self.node, self.reason = node, reason
+
+
 class RateMeter:
     """Samples per second over the last diagnostics period, on the steady clock."""
 
@@ -257,7 +289,7 @@ def make_executor(kind):
 def spin_nodes(nodes, executor_kind='events'):
     """Spin until SIGINT/SIGTERM/SIGHUP or until a node's ``finished`` future is done,
     then let each node shut down cleanly. Returns the stop signal's number, or None when
-    a node finished.
+    a node finished; raises :class:`RunFailed` when a node failed.
 
     EventsExecutor ignores SIGINT inside spin() and spin_until_future_complete() without a
     timeout never returns, so this loop spins in bounded slices (all callbacks of a slice
@@ -295,11 +327,16 @@ def spin_nodes(nodes, executor_kind='events'):
             executor.spin_once(timeout_sec=0.005)
         # A finished run waits for its last samples to be acknowledged; a stopped one only
         # briefly, as its peers are stopping too and would never acknowledge.
-        wait_until_acknowledged(nodes, STOP_ACK_WAIT_S if stop else FINISH_ACK_WAIT_S)
+        failed = [(node.get_name(), node.failure) for node in nodes
+                  if getattr(node, 'failure', '')]
+        wait_until_acknowledged(
+            nodes, STOP_ACK_WAIT_S if stop or failed else FINISH_ACK_WAIT_S)
         signals.restore(previous)
         executor.shutdown(timeout_sec=1.0)
         for node in nodes:
             node.destroy_node()
+    if failed:
+        raise RunFailed(*failed[0])
     return stop[0] if stop else None
 
 
@@ -325,19 +362,21 @@ def main_for(*node_classes, args=None):
     """
     argv = list(sys.argv if args is None else args)
     prog = os.path.basename(argv[0]) if argv else node_classes[0].__name__
-    strict = strict_option(prog, argv)
     signals.keep_discovery_local()
     previous = signals.install()  # until spin_nodes takes over: raise signals.Stopped
     nodes = None
     try:
         signals.die_with_graph()
         signals.wait_for_go()
-        nodes = start_nodes(prog, node_classes, argv, strict)
+        nodes = start_nodes(prog, node_classes, argv)
         spin_nodes(nodes, nodes[0].get_parameter('executor').value)
     except signals.Stopped as stopped:
         if nodes is None and stopped.signum == signal.SIGINT:
             print(f'{prog}: interrupted during start-up', file=sys.stderr)
         raise SystemExit(stopped.exit_code) from None
+    except RunFailed as failed:
+        print(f'{prog}: error: {failed.reason}', file=sys.stderr)
+        raise SystemExit(2) from None
     finally:
         signals.restore(previous)
         rclpy.try_shutdown()
@@ -367,13 +406,14 @@ def _refuse(prog, reason, usage):
     raise SystemExit(2)
 
 
-def start_nodes(prog, node_classes, argv, strict):
+def start_nodes(prog, node_classes, argv):
     """rclpy initialised from ``argv`` and the nodes built and checked; a failure with a
     reason is one line on stderr and SystemExit(2)."""
     paths = params_files.paths_in(argv)
     try:
         for path in paths:  # a broken file in one line, before rcl's multi-line report
             params_files.sections(path)
+        strict = strict_option(prog, argv)  # rcl reads the params files here
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
         nodes = [cls() for cls in node_classes]
         report_params_file_problems(prog, paths, nodes, strict)

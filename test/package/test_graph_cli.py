@@ -123,7 +123,7 @@ def test_composed_graph_refuses_a_parameter_out_of_range_in_one_line(tmp_path):
     config = tmp_path / 'f.yaml'
     config.write_text('ppf_controller:\n  ros__parameters:\n    gain: 1.5\n')
     run = shearpiezo('graph', 'up', '--composed', '--config', str(config))
-    assert_one_line_refusal(run, 'ppf_controller', "'gain'", '1.5', '[0.0, 1.0]')
+    assert_one_line_refusal(run, 'ppf_controller', "'gain'", '1.5', '[0.0, 1.0)')
 
 
 # -- discovery stays on this machine -------------------------------------------------------

@@ -197,3 +197,10 @@ def test_every_node_refuses_an_unknown_option(node, tmp_path):
     assert_one_line(run_node(node, '--frob', timeout=60, cwd=tmp_path), f'{node}: error:',
                     "'--frob'")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_help_prints_the_usage_and_starts_nothing(tmp_path):
+    run = run_node('bag_recorder', '--help', timeout=60, cwd=tmp_path)
+    assert (run.returncode, run.stderr) == (0, '')
+    assert run.stdout.startswith('usage: bag_recorder [--strict] [--ros-args')
+    assert list(tmp_path.iterdir()) == []

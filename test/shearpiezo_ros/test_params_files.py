@@ -180,3 +180,43 @@ def test_a_section_is_refused_exactly_when_a_name_repeats(tmp_path_factory, name
         assert repeated and 'twice' in str(error), str(error)
     else:
         assert not repeated and found == [('ppf_controller', {n: names.index(n) for n in names})]
+
+
+@pytest.mark.parametrize('text, disagreeing', [
+    ('ppf_controller:\n  ros__parameters:\n    sample_rate_hz: 1000\n', 'ppf_controller 1000 Hz'),
+    ('/**:\n  ros__parameters:\n    sample_rate_hz: 1000.0\n'
+     'sim_node:\n  ros__parameters:\n    sample_rate_hz: 2000.0\n', 'actuator_driver 1000 Hz'),
+    ('sim_node:\n  ros__parameters:\n    sample_rate_hz: 10000.0\n', 'tip_laser 2000 Hz'),
+])
+def test_rates_that_disagree_with_the_scan_clock_are_refused_naming_both(tmp_path, text,
+                                                                         disagreeing):
+    path = write(tmp_path, text)
+    with pytest.raises(ValueError) as error:
+        params_files.check_sample_rates([path])
+    message = str(error.value)
+    assert message.startswith(f'params file {path}: sample_rate_hz disagrees')
+    assert disagreeing in message and 'scan clock (sim_node) runs at' in message, message
+
+
+@pytest.mark.parametrize('text', [
+    '/**:\n  ros__parameters:\n    sample_rate_hz: 1000\n',
+    'sim_node:\n  ros__parameters:\n    sample_rate_hz: 500.0\n'
+    '/**:\n  ros__parameters:\n    sample_rate_hz: 500.0\n',
+])
+def test_one_rate_for_every_node_is_accepted(tmp_path, text):
+    params_files.check_sample_rates([write(tmp_path, text)])
+
+
+def test_a_later_file_and_a_nodes_own_section_win_as_in_rcl(tmp_path):
+    first = write(tmp_path, '/**:\n  ros__parameters:\n    sample_rate_hz: 1000.0\n'
+                            'tip_laser:\n  ros__parameters:\n    sample_rate_hz: 500.0\n', 'a.yaml')
+    second = write(tmp_path, 'tip_laser:\n  ros__parameters:\n    sample_rate_hz: 250.0\n',
+                   'b.yaml')
+    assert params_files.sample_rates([first, second]) == {
+        'actuator_driver': 1000.0, 'ppf_controller': 1000.0, 'sensor_acquisition': 1000.0,
+        'tip_laser': 250.0, 'sim_node': 1000.0}
+
+
+def test_the_shipped_config_gives_every_node_one_rate():
+    from shearpiezo_ros import paths
+    params_files.check_sample_rates([str(paths.config_path('sim_rig.yaml'))])

@@ -1,7 +1,8 @@
 """shearpiezo_ros.sample_sync: one tick per sample, in order, whatever the arrival order."""
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from shearpiezo_ros import sample_sync
 from shearpiezo_ros.sample_sync import SampleTicker, ScanWatchdog
 
 PERIOD = 500_000
@@ -163,3 +164,32 @@ def test_a_stall_of_the_process_itself_is_not_a_lost_clock():
     watchdog = ScanWatchdog(TIMEOUT_S)
     assert polled(watchdog, [0.0, 0.25, 5.0, 5.25], [1, 1, 1, 50]) == [False] * 4
     assert polled(watchdog, [5.5, 6.0, 6.5], [50, 50, 50]) == [False, False, True]
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.sampled_from([500.0, 1000.0, 2000.0, 2100.0, 3000.0, 10000.0]),
+       st.sampled_from([500.0, 1000.0, 2000.0, 2010.0, 3000.0, 10000.0]),
+       st.lists(st.sampled_from(['sample', 'sample', 'sample', 'lost', 'duplicate']),
+                min_size=40, max_size=60))
+def test_the_rate_check_refuses_exactly_the_stamps_of_another_rate(node_hz, clock_hz, events):
+    """Stamps of a clock at ``clock_hz``, with lost samples and duplicates, as a node at
+    ``node_hz`` sees them: refused iff the rates differ by more than the tolerance."""
+    check = sample_sync.SampleRateCheck(node_hz, '/sensor/voltage')
+    period_ns, k, results = round(1e9 / clock_hz), 0, []
+    for event in events:
+        k += event != 'duplicate'
+        if event != 'lost':
+            results.append(check.on_stamp(k * period_ns))
+    agree = abs(node_hz / clock_hz - 1.0) <= sample_sync.RATE_TOLERANCE
+    if agree:
+        assert all(results) and not check.reason
+    elif check.done:
+        assert not results[-1] and f'is {node_hz:g} Hz' in check.reason
+        if 'lost' not in events:
+            assert f'({clock_hz:g} Hz)' in check.reason, check.reason
+
+
+def test_a_clock_going_back_is_no_spacing():
+    check = sample_sync.SampleRateCheck(2000.0, '/daq/sample_clock')
+    stamps = [i * 500_000 for i in range(10)] + [i * 500_000 for i in range(20)]
+    assert all(check.on_stamp(s) for s in stamps) and check.done and not check.reason
