@@ -13,7 +13,7 @@ def model_path(name):
 @functools.lru_cache(maxsize=4)
 def first_mode_and_h0(model_file):
     """(f1 [Hz], H0 [V/V]) of the reduced model in ``model_file`` (read once per process:
-    the controller asks again whenever frequency_hz or h0 is set to 0)."""
+    the experiments build a controller for every run of the graph)."""
     from sim_node.model.model_file import load_reduced_model
     model = load_reduced_model(model_path(model_file))
     return float(model.frequencies_hz[0]), float(model.h0_v_per_v)
