@@ -16,7 +16,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 SetParametersResult)
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
@@ -25,7 +25,8 @@ from rclpy.task import Future
 from shearpiezo_ros import params_files, signals, topics
 from shearpiezo_ros.nodes.parameter_log import ParameterLog
 from shearpiezo_ros.nodes.start_condition import NamedSubscribers
-from shearpiezo_ros.param_values import TYPE_NAMES
+from shearpiezo_ros.param_values import TYPE_NAMES, Bounds
+from shearpiezo_ros.sample_sync import DEFAULT_SAMPLE_RATE_HZ, SampleRateCheck
 
 STEADY = ClockType.STEADY_TIME
 SWITCH_INTERVAL_S = 2e-4  # GIL hand-over request interval while the graph spins
@@ -49,25 +50,35 @@ class RigNode(Node):
     def __init__(self, name, **kwargs):
         super().__init__(name, **kwargs)
         self._declared = []
+        self._bounds = {}  # name -> Bounds
         self.finished = Future()  # done when the node's run is over (sim_node's duration)
+        self.failure = ''  # why the node stopped its run (see fail)
         self._declare_checked('executor', 'events', ParameterDescriptor(
             description="'events' (rclpy.experimental.EventsExecutor) or 'single'",
             read_only=True))
 
     # -- parameters ------------------------------------------------------------------
-    def declare(self, name, default, description, *, read_only=False, bounds=None):
-        """Declare a parameter with a descriptor; ``bounds`` = (low, high) inclusive."""
-        descriptor = ParameterDescriptor(description=description, read_only=read_only)
+    def declare(self, name, default, description, *, read_only=False, bounds=None,
+                constraints=''):
+        """Declare a parameter with a descriptor; ``bounds`` = (low, high) inclusive, or a
+        :class:`Bounds` with open ends; ``constraints``: what else the node checks, in
+        words (the descriptor's ``additional_constraints``)."""
+        descriptor = ParameterDescriptor(description=description, read_only=read_only,
+                                         additional_constraints=constraints)
+        if bounds is not None:
+            bounds = bounds if isinstance(bounds, Bounds) else Bounds(*bounds)
+            self._bounds[name] = bounds
         if bounds is not None and isinstance(default, float):
+            from_value, to_value = bounds.declared()
             descriptor.floating_point_range = [
-                FloatingPointRange(from_value=float(bounds[0]), to_value=float(bounds[1]))]
+                FloatingPointRange(from_value=from_value, to_value=to_value)]
         elif bounds is not None and isinstance(default, int) and not isinstance(default, bool):
             descriptor.integer_range = [
-                IntegerRange(from_value=int(bounds[0]), to_value=int(bounds[1]), step=1)]
-        self._declare_checked(name, default, descriptor, bounds)
+                IntegerRange(from_value=int(bounds.low), to_value=int(bounds.high), step=1)]
+        self._declare_checked(name, default, descriptor)
         self._declared.append(name)
 
-    def _declare_checked(self, name, default, descriptor, bounds=None):
+    def _declare_checked(self, name, default, descriptor):
         """declare_parameter, with an integer override widened for a double (``gain: 1``)
         and a refused override as one ValueError line naming parameter, value and range
         (the caller names the node)."""
@@ -76,6 +87,8 @@ class RigNode(Node):
                 and override.type_ == Parameter.Type.INTEGER):
             override = self._parameter_overrides[name] = Parameter(
                 name, value=float(override.value))
+        if override is not None and (reason := self._out_of_bounds(override)):
+            raise ValueError(reason)  # exactly: rclpy's range check has a tolerance
         try:
             self.declare_parameter(name, default, descriptor)
         except InvalidParameterTypeException:
@@ -84,11 +97,14 @@ class RigNode(Node):
                 f"parameter '{name}' must be a "
                 f"{TYPE_NAMES.get(type(default), type(default).__name__)}, got {given!r} "
                 f"({TYPE_NAMES.get(type(given), type(given).__name__)})") from None
-        except InvalidParameterValueException:
-            allowed = (f'the allowed range is [{bounds[0]}, {bounds[1]}]' if bounds
-                       else 'refused')
-            raise ValueError(f"parameter '{name}' = {getattr(override, 'value', default)!r}: "
-                             f'{allowed}') from None
+
+    def _out_of_bounds(self, parameter):
+        """The reason ``parameter``'s value is outside its declared bounds, or ''."""
+        bounds, value = self._bounds.get(parameter.name), parameter.value
+        if (bounds is None or isinstance(value, bool)
+                or not isinstance(value, (int, float)) or value in bounds):
+            return ''
+        return f"parameter '{parameter.name}' = {value!r}: the allowed range is {bounds}"
 
     def declared_names(self):
         """Every parameter this node declares (the schema its params-file section is
@@ -97,8 +113,30 @@ class RigNode(Node):
 
     def declare_sample_rate(self):
         """The control rate every sample-driven node shares (fixed while running)."""
-        self.declare('sample_rate_hz', 2000.0, 'control rate [Hz]', read_only=True,
-                     bounds=(1.0, 100000.0))
+        self.declare('sample_rate_hz', DEFAULT_SAMPLE_RATE_HZ, 'control rate [Hz], the scan '
+                     "clock's", read_only=True, bounds=(1.0, 100000.0))
+
+    def sample_rate_check(self, topic):
+        """``ok(stamp_ns)`` for each sample of ``topic``: False, and the node fails (see
+        :meth:`fail`), when the stamps disagree with ``sample_rate_hz``."""
+        check = SampleRateCheck(self.get_parameter('sample_rate_hz').value, topic.name)
+
+        def ok(stamp_ns):
+            if check.done:
+                return not check.reason
+            if not check.on_stamp(stamp_ns):
+                self.fail(check.reason)
+            return not check.reason
+
+        return ok
+
+    def fail(self, reason):
+        """End the node's run: :func:`spin_nodes` stops every node it spins and raises
+        :class:`RunFailed` with ``reason``."""
+        if not self.failure:
+            self.failure = reason
+        if not self.finished.done():
+            self.finished.set_result(True)
 
     def declare_backend(self):
         """Which hardware a rig node talks to; see ``shearpiezo_ros.hardware``."""
@@ -129,6 +167,9 @@ class RigNode(Node):
             names = ', '.join(repr(name) for name in undeclared)
             return SetParametersResult(successful=False, reason=(
                 f'parameter {names} is not declared on {self.get_fully_qualified_name()}'))
+        outside = [reason for reason in map(self._out_of_bounds, parameter_list) if reason]
+        if outside:
+            return SetParametersResult(successful=False, reason=outside[0])
         return super().set_parameters_atomically(parameter_list)
 
     def apply(self, values):
@@ -207,6 +248,14 @@ class RigNode(Node):
         """Called once before the node is destroyed; the driver uses it to go to 0 V."""
 
 
+class RunFailed(ValueError):
+    """A node ended its run for ``reason`` (:meth:`RigNode.fail`); ``node`` is its name."""
+
+    def __init__(self, node, reason):
+        super().__init__(f'{node}: {reason}')
+        self.node, self.reason = node, reason
+
+
 class RateMeter:
     """Samples per second over the last diagnostics period, on the steady clock."""
 
@@ -240,7 +289,7 @@ def make_executor(kind):
 def spin_nodes(nodes, executor_kind='events'):
     """Spin until SIGINT/SIGTERM/SIGHUP or until a node's ``finished`` future is done,
     then let each node shut down cleanly. Returns the stop signal's number, or None when
-    a node finished.
+    a node finished; raises :class:`RunFailed` when a node failed.
 
     EventsExecutor ignores SIGINT inside spin() and spin_until_future_complete() without a
     timeout never returns, so this loop spins in bounded slices (all callbacks of a slice
@@ -278,11 +327,16 @@ def spin_nodes(nodes, executor_kind='events'):
             executor.spin_once(timeout_sec=0.005)
         # A finished run waits for its last samples to be acknowledged; a stopped one only
         # briefly, as its peers are stopping too and would never acknowledge.
-        wait_until_acknowledged(nodes, STOP_ACK_WAIT_S if stop else FINISH_ACK_WAIT_S)
+        failed = [(node.get_name(), node.failure) for node in nodes
+                  if getattr(node, 'failure', '')]
+        wait_until_acknowledged(
+            nodes, STOP_ACK_WAIT_S if stop or failed else FINISH_ACK_WAIT_S)
         signals.restore(previous)
         executor.shutdown(timeout_sec=1.0)
         for node in nodes:
             node.destroy_node()
+    if failed:
+        raise RunFailed(*failed[0])
     return stop[0] if stop else None
 
 
@@ -320,9 +374,36 @@ def main_for(*node_classes, args=None):
         if nodes is None and stopped.signum == signal.SIGINT:
             print(f'{prog}: interrupted during start-up', file=sys.stderr)
         raise SystemExit(stopped.exit_code) from None
+    except RunFailed as failed:
+        print(f'{prog}: error: {failed.reason}', file=sys.stderr)
+        raise SystemExit(2) from None
     finally:
         signals.restore(previous)
         rclpy.try_shutdown()
+
+
+def strict_option(prog, argv):
+    """Whether ``argv`` (a node's command line) holds ``--strict``: the one option a node
+    takes besides its ROS arguments (``--ros-args ...``, up to a ``--``). ``--help`` prints
+    the usage and exits; anything else is one line on stderr and SystemExit(2)."""
+    usage = f'usage: {prog} [--strict] [--ros-args ROS_ARGUMENTS... [--]]'
+    try:
+        options = rclpy.utilities.remove_ros_args(argv)[1:]
+    except RuntimeError as error:  # rcl's reason, without its source location
+        _refuse(prog, f"bad ROS arguments: {str(error).split(', at ')[0]}", usage)
+    for arg in options:
+        if arg in ('-h', '--help'):
+            print(f'{usage}\n  --strict  refuse params-file entries this node would ignore')
+            raise SystemExit(0)
+        if arg != '--strict':
+            _refuse(prog, f"unrecognized argument '{arg}'", usage)
+    return '--strict' in options
+
+
+def _refuse(prog, reason, usage):
+    shown = ''.join(c if c.isprintable() else repr(c)[1:-1] for c in reason)
+    print(f'{prog}: error: {shown} ({usage})', file=sys.stderr)
+    raise SystemExit(2)
 
 
 def start_nodes(prog, node_classes, argv):
@@ -332,10 +413,10 @@ def start_nodes(prog, node_classes, argv):
     try:
         for path in paths:  # a broken file in one line, before rcl's multi-line report
             params_files.sections(path)
+        strict = strict_option(prog, argv)  # rcl reads the params files here
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
         nodes = [cls() for cls in node_classes]
-        report_params_file_problems(
-            prog, paths, nodes, strict='--strict' in rclpy.utilities.remove_ros_args(argv)[1:])
+        report_params_file_problems(prog, paths, nodes, strict)
         return nodes
     except (ValueError, RuntimeError, FileNotFoundError) as error:
         print(f'{prog}: error: {error}', file=sys.stderr)
