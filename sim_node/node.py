@@ -10,7 +10,11 @@ beside a bag recorder (which acknowledges on /bag_recorder/progress) it stays a 
 ahead of it, and with ``wait_for_subscribers`` it starts once the recorder is matched, so the
 bag misses no sample.
 The beam holds the driver's answers through a model of the DAQ's output watchdog: a driver
-that stops answering for ``daq_watchdog_periods`` samples leaves 0 V on the beam.
+that stops answering for ``daq_watchdog_periods`` samples, or for as long in wall time
+(never less than two lockstep waits, :func:`sim_node.rig_sim.daq_wall_timeout_s`), leaves
+0 V on the beam: a dead driver in lockstep within max(daq_watchdog_periods /
+sample_rate_hz, 2 lockstep_timeout_s) + lockstep_timeout_s of wall time (3 s at the
+defaults). /diagnostics and the log name the node that stopped answering.
 """
 import math
 import time
@@ -22,7 +26,7 @@ from shearpiezo_ros.analysis import LatencyHistogram
 from shearpiezo_ros.nodes.common import RateMeter, RigNode, main_for
 from sim_node.disturbance import DisturbanceSpec
 from sim_node.model import damping
-from sim_node.rig_sim import DaqOutputWatchdog, SimulatedRig
+from sim_node.rig_sim import DaqOutputWatchdog, SimulatedRig, daq_wall_timeout_s
 
 # A real-time run that misses more of its deadlines than this is not real time any more.
 MAX_MISS_FRACTION = 0.01
@@ -84,6 +88,7 @@ class SimNode(RigNode):
         self.lockstep = v['lockstep']
         self.clock_decimation = v['clock_decimation']
         self.daq = DaqOutputWatchdog(v['daq_watchdog_periods'])
+        self._watch_timer = None
         self.apply(v)
         self._miss_reported = False
         self.answered = False
@@ -91,6 +96,10 @@ class SimNode(RigNode):
         self.latency = LatencyHistogram()  # sample sent -> answer received in time
         self.rate = RateMeter()
         self._sent_at = None
+        self._answered_at = None  # the driver's last answer, whatever its sample
+        self._answering = topics.ACTUATOR_APPLIED.name  # who answers: named at the start
+        self._silence_logged = False
+        self._trips_logged = 0
         self._sample = None
         self._observed_k = -1
         self._ready_since = None
@@ -104,7 +113,8 @@ class SimNode(RigNode):
         self.recorded_ns, self.recorder_paced, self._held, self._finishing = 0, False, False, False
         if self.lockstep:
             self.subscribe_clock(topics.RECORDER_PROGRESS, self._on_recorded)
-            self.steady_timer(min(v['lockstep_timeout_s'] / 4, 0.05), self._lockstep_watch)
+            self._watch_timer = self.steady_timer(_watch_period_s(self.timeout_s),
+                                                  self._lockstep_watch)
         else:
             self.steady_timer(1.0 / v['sample_rate_hz'], self._realtime_tick)
         self.publish_diagnostics_every(1.0, self._status)
@@ -116,6 +126,10 @@ class SimNode(RigNode):
         self.timeout_s = values['lockstep_timeout_s']
         self.start_delay_s = values['start_delay_s']
         self.daq.periods = values['daq_watchdog_periods']
+        self.daq.timeout_s = daq_wall_timeout_s(self.daq.periods, self.rig.sample_rate_hz,
+                                                self.timeout_s)
+        if self._watch_timer is not None:  # a new lockstep_timeout_s is watched for at once
+            self._watch_timer.timer_period_ns = round(_watch_period_s(self.timeout_s) * 1e9)
 
     def _disturbance_spec(self, values):
         fields = {f: values[f'disturbance.{f}'] for f in DISTURBANCE_DEFAULTS}
@@ -164,7 +178,7 @@ class SimNode(RigNode):
         if not self.answered:
             self.deadline_misses += 1
         served = self._sample
-        self.rig.advance(self.daq.output())
+        self.rig.advance(self.daq.output(time.monotonic()))
         self.rate.tick()
         finished = self.duration_s and self.rig.time_s >= self.duration_s
         if not finished:
@@ -187,7 +201,8 @@ class SimNode(RigNode):
         self.finished.set_result(True)
 
     def _on_applied(self, stamp_ns, applied_v, _):
-        self.daq.write(applied_v)
+        self._answered_at = time.monotonic()
+        self.daq.write(applied_v, self._answered_at)
         if self._sent_at is None or stamp_ns != self.rig.k * self.period_ns:
             return  # a late answer (its sample was already stepped) or before the start
         self.answered = True
@@ -215,6 +230,9 @@ class SimNode(RigNode):
     def _start_if_ready(self):
         if self._sent_at is None and self._graph_ready():
             self._started_at = time.monotonic()
+            self._answering = ', '.join(sorted({info.node_name for info in
+                                                self.get_publishers_info_by_topic(
+                                                    topics.ACTUATOR_APPLIED.name)}))
             self.recorder_paced = self.lockstep and \
                 self.count_publishers(topics.RECORDER_PROGRESS.name) > 0
             self._publish_sample()
@@ -269,17 +287,53 @@ class SimNode(RigNode):
             values.update({f'latency_p{q}_s': f'{self.latency.percentile(q):.6f}'
                            for q in (50, 99)})
         self._report_misses()
+        silent_s = self._report_silence()
+        warnings = []
+        if silent_s is not None:
+            values['no_answer_s'] = f'{silent_s:.1f}'
+            warnings.append(f'no answer from {self._answering} for {silent_s:.1f} s')
         errors = []  # each one said, not the first only (a driver that cannot keep up trips both)
         if self.daq.tripped:
-            errors.append(f'DAQ watchdog: no answer from the driver for {self.daq.periods} '
-                          'periods, 0 V on the beam')
+            errors.append(f'DAQ watchdog: {self._daq_trip()}')
         if self._too_many_misses():
             errors.append(f'not real time: {self.deadline_misses} deadline misses of '
                           f'{self.rig.k}')
         if errors:
-            return DiagnosticStatus.ERROR, '; '.join(errors), values
-        level = DiagnosticStatus.WARN if self.deadline_misses else DiagnosticStatus.OK
-        return level, f'{self.deadline_misses} deadline misses', values
+            return DiagnosticStatus.ERROR, '; '.join(errors + warnings), values
+        level = (DiagnosticStatus.WARN if self.deadline_misses or warnings
+                 else DiagnosticStatus.OK)
+        return level, '; '.join(warnings + [f'{self.deadline_misses} deadline misses']), values
+
+    def _silent_s(self):
+        """Wall time [s] the current sample has waited for the driver since its last answer
+        (to whichever sample), or None while nothing is waited for."""
+        if self._sent_at is None or self.answered or self.finished.done():
+            return None
+        return time.monotonic() - (self._answered_at or self._started_at)
+
+    def _daq_trip(self):
+        return (f'no answer from {self._answering} for {self.daq.periods} periods or '
+                f'{self.daq.timeout_s:g} s, 0 V on the beam')
+
+    def _report_silence(self):
+        """How long [s] the driver has been silent, once it is longer than a lockstep
+        timeout (else None); said in the log when it starts, when the DAQ watchdog trips
+        and when the driver answers again."""
+        silent_s = self._silent_s()
+        silent = silent_s is not None and silent_s > self.timeout_s
+        log = self.get_logger()
+        if silent and not self._silence_logged:
+            self._silence_logged = True
+            log.warn(f'no answer from {self._answering} for {silent_s:.1f} s: the DAQ holds '
+                     f'{self.rig.held_voltage_v:g} V, then 0 V after {self.daq.periods} '
+                     f'periods or {self.daq.timeout_s:g} s without an answer')
+        elif self._silence_logged and self.answered:
+            self._silence_logged = False
+            log.info(f'{self._answering} answers again')
+        if self.daq.trips > self._trips_logged:
+            self._trips_logged = self.daq.trips
+            log.error(f'DAQ watchdog: {self._daq_trip()}')
+        return silent_s if silent else None
 
 
 # An acknowledging recorder (started before the run) paces lockstep: sim_node stays at most
@@ -290,6 +344,11 @@ RECORDER_WINDOW = 10
 # A sample the recorder's DDS reader missed (its process stalled) is sent again at the
 # publisher's next heartbeat, which can take seconds: the run waits that long for it.
 RECORDER_PATIENCE_S = 10.0
+
+
+def _watch_period_s(lockstep_timeout_s):
+    """Period [s] of the lockstep watch: a timeout is noticed within a quarter of it."""
+    return min(lockstep_timeout_s / 4, 0.05)
 
 
 def _load(model_file):

@@ -4,6 +4,7 @@ Each sample k follows the rig's order: sample the sensors (the actuator still ho
 voltage of the previous sample), let the loop answer, then hold the answer and the base
 acceleration over [t_k, t_k+1) while the beam advances (zero-order hold, exact).
 """
+import math
 from dataclasses import dataclass
 
 from sim_node.beam import ReducedBeam
@@ -68,42 +69,62 @@ class SimulatedRig:
         self._base = self.disturbance.value(self.k)
 
 
+def daq_wall_timeout_s(periods, sample_rate_hz, lockstep_timeout_s):
+    """Wall time [s] the simulated DAQ holds an update at most.
+
+    The real DAQ's watchdog (NI 9264) counts ``periods`` of its hardware clock, i.e.
+    ``periods / sample_rate_hz`` of wall time. A lockstep sim_node whose driver is dead
+    steps only once per ``lockstep_timeout_s``, so counting sample periods alone would hold
+    the last voltage ``periods x lockstep_timeout_s`` of wall time (1000 s at the defaults).
+    The bound is never below two lockstep waits: a live loop slowed by load that misses one
+    deadline answers the next sample within the second, and lockstep runs stay
+    deterministic. Since sim_node steps at least once per ``lockstep_timeout_s``, a dead
+    driver leaves 0 V on the beam within this bound plus one ``lockstep_timeout_s`` of its
+    last answer (3 s at 2 kHz, 1000 periods and 1 s).
+    """
+    return max(periods / sample_rate_hz, 2.0 * lockstep_timeout_s)
+
+
 class DaqOutputWatchdog:
     """The DAQ's output watchdog (NI 9264): a driver that stops updating gets 0 V.
 
     The DAQ holds the last voltage written; if no update comes for ``periods`` sample
-    periods, it switches the output to 0 V (a step, as the hardware does) and keeps it
-    there until an update of exactly 0 V: the driver is back at rest (re-armed after a
-    ramp, or restarted), so the output never steps back up to a stale voltage.
-    The watchdog starts with the first update.
+    periods or for ``timeout_s`` of wall time, whichever comes first, it switches the
+    output to 0 V (a step, as the hardware does) and keeps it there until an update of
+    exactly 0 V: the driver is back at rest (re-armed after a ramp, or restarted), so the
+    output never steps back up to a stale voltage. The watchdog starts with the first update.
 
     Parameters
     ----------
     periods : int
         Sample periods an update is held at most, >= 1.
+    timeout_s : float
+        Wall time [s] an update is held at most (see :func:`daq_wall_timeout_s`).
     """
 
-    def __init__(self, periods):
+    def __init__(self, periods, timeout_s=math.inf):
         self.periods = periods
+        self.timeout_s = timeout_s
         self.written_v = 0.0  #: the last update [V]
+        self.written_s = None  #: when it came [s, steady clock]
         self.held = None  #: periods the last update has been held (None before the first)
         self.tripped = False
         self.trips = 0
 
-    def write(self, volts):
-        """An update from the driver: ``volts`` [V] at the actuator."""
-        self.written_v = volts
+    def write(self, volts, now_s):
+        """An update from the driver: ``volts`` [V] at the actuator, at ``now_s`` [s]."""
+        self.written_v, self.written_s = volts, now_s
         self.held = 0
         if self.tripped and volts == 0.0:
             self.tripped = False
 
-    def output(self):
-        """The voltage the DAQ holds over the next sample period [V]."""
+    def output(self, now_s):
+        """The voltage the DAQ holds over the next sample period, from ``now_s`` [s]."""
         if self.held is None:
             return 0.0
         self.held += 1
-        if self.held > self.periods and not self.tripped:
+        expired = self.held > self.periods or now_s - self.written_s > self.timeout_s
+        if expired and not self.tripped:
             self.tripped = True
             self.trips += 1
         return 0.0 if self.tripped else self.written_v
-

@@ -1,19 +1,22 @@
-"""sim_node.rig_sim.DaqOutputWatchdog: a driver that stops answering leaves 0 V on the beam."""
+"""sim_node.rig_sim.DaqOutputWatchdog: a driver that stops answering leaves 0 V on the beam,
+after so many sample periods or so much wall time, whichever comes first."""
+import math
+
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sim_node.rig_sim import DaqOutputWatchdog
+from sim_node.rig_sim import DaqOutputWatchdog, daq_wall_timeout_s
 
 PERIODS = 5
 
 
-def held(watchdog, n):
-    return [watchdog.output() for _ in range(n)]
+def held(watchdog, n, now_s=0.0):
+    return [watchdog.output(now_s) for _ in range(n)]
 
 
 def test_an_update_is_held_for_the_watchdog_periods_then_0_v():
     watchdog = DaqOutputWatchdog(PERIODS)
-    watchdog.write(150.0)
+    watchdog.write(150.0, 0.0)
     assert held(watchdog, PERIODS + 3) == [150.0] * PERIODS + [0.0] * 3
     assert watchdog.tripped and watchdog.trips == 1
 
@@ -26,12 +29,12 @@ def test_nothing_is_held_before_the_first_update():
 def test_after_a_trip_only_an_update_of_0_v_releases_the_output():
     """A driver that comes back at its old voltage must not step the beam up to it."""
     watchdog = DaqOutputWatchdog(PERIODS)
-    watchdog.write(150.0)
+    watchdog.write(150.0, 0.0)
     held(watchdog, PERIODS + 1)
-    watchdog.write(149.0)
+    watchdog.write(149.0, 0.0)
     assert held(watchdog, 1) == [0.0]
-    watchdog.write(0.0)
-    watchdog.write(0.5)
+    watchdog.write(0.0, 0.0)
+    watchdog.write(0.5, 0.0)
     assert held(watchdog, 1) == [0.5] and not watchdog.tripped
 
 
@@ -43,8 +46,57 @@ def test_no_output_is_older_than_the_watchdog_periods(stream):
     age, last = None, 0.0
     for update in stream:
         if update is not None:
-            watchdog.write(update)
+            watchdog.write(update, 0.0)
             age, last = 0, update
-        output = watchdog.output()
+        output = watchdog.output(0.0)
         age = None if age is None else age + 1
         assert output == 0.0 or (output == last and age <= PERIODS)
+
+
+# -- wall-clock time: lockstep steps once per lockstep_timeout_s when the driver is dead --
+TIMEOUT_S = 2.0
+
+
+@given(st.lists(st.tuples(st.floats(0.0, 3.0), st.one_of(st.none(), st.floats(-200, 200))),
+                max_size=100))
+def test_no_output_is_older_than_the_wall_timeout(stream):
+    """Each sample comes ``dt`` seconds of wall time after the one before and writes or not:
+    the output is the last write at most TIMEOUT_S old on the wall clock, or 0 V."""
+    watchdog = DaqOutputWatchdog(10 ** 9, TIMEOUT_S)
+    now_s, written_s, last = 0.0, None, 0.0
+    for dt_s, update in stream:
+        now_s += dt_s
+        if update is not None:
+            watchdog.write(update, now_s)
+            written_s, last = now_s, update
+        output = watchdog.output(now_s)
+        assert output == 0.0 or (output == last and now_s - written_s <= TIMEOUT_S)
+
+
+def test_a_dead_driver_in_lockstep_leaves_0_v_within_the_stated_bound():
+    """The first user's case: 2 kHz, 1000 periods, lockstep_timeout_s 1 s. Counting
+    periods alone took 1000 s of wall time; the wall clock trips it within
+    max(1000 / 2000 Hz, 2 x 1 s) + 1 s = 3 s of the driver's last answer."""
+    timeout_s = 1.0
+    wall_s = daq_wall_timeout_s(1000, 2000.0, timeout_s)
+    watchdog = DaqOutputWatchdog(1000, wall_s)
+    watchdog.write(150.0, 0.0)
+    outputs = [watchdog.output(k * timeout_s) for k in range(1, 5)]  # one miss a second
+    assert outputs == [150.0, 150.0, 0.0, 0.0] and watchdog.trips == 1
+    assert wall_s + timeout_s == 3.0
+
+
+@given(periods=st.integers(1, 10 ** 7), rate_hz=st.floats(100.0, 20000.0),
+       lockstep_timeout_s=st.floats(1e-4, 10.0))
+def test_the_wall_timeout_is_the_daqs_and_never_trips_on_one_missed_deadline(
+        periods, rate_hz, lockstep_timeout_s):
+    """The real DAQ's watchdog is periods / rate of wall time; a live but loaded loop that
+    misses one deadline (lockstep waits lockstep_timeout_s for it) answers the next sample
+    before twice that."""
+    wall_s = daq_wall_timeout_s(periods, rate_hz, lockstep_timeout_s)
+    assert wall_s >= periods / rate_hz and wall_s >= 2 * lockstep_timeout_s
+    watchdog = DaqOutputWatchdog(periods, wall_s)
+    watchdog.write(10.0, 0.0)
+    late_s = lockstep_timeout_s * (1 + 1e-6)  # the timeout's advance, just after it
+    assert watchdog.output(late_s) == 10.0 and not watchdog.tripped
+    assert math.isfinite(wall_s)

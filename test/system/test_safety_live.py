@@ -153,7 +153,14 @@ def test_sim_node_restarted_under_a_running_driver_latches_a_fault_at_0_v(
     mark = len(applied)
     wait_until(lambda: len(applied) > mark + 400, 60, what='samples after re-arming')
     recording.close()
+    # ARMED again: no fault in force on /diagnostics, the last one kept beside it
+    level, message, values = diagnostics.wait_for(
+        '/actuator_driver', lambda level, message, values: values['state'] == 'ARMED', 30,
+        what='the re-armed driver reported')
     diagnostics.close()
+    assert level == DiagnosticStatus.OK and message == 'armed', message
+    assert values['fault_reason'] == '', values
+    assert 'scan clock went back' in values['last_fault_reason'], values
     assert any(v != 0.0 for _, v in applied[-300:]), 're-arming did not clear the fault'
 
 
@@ -188,6 +195,41 @@ def test_killing_the_driver_leaves_0_v_on_the_beam_within_the_daq_watchdog(
     diagnostics.close()
     assert level == DiagnosticStatus.ERROR and 'DAQ watchdog' in message
     assert float(values['held_voltage_v']) == 0.0 and values['daq_watchdog_trips'] == '1'
+
+
+def test_a_dead_driver_in_lockstep_is_named_and_0_v_is_on_the_beam_within_seconds(
+        processes, probe_node):
+    """Found by a new user: at the defaults (lockstep_timeout_s 1 s, 1000 DAQ periods)
+    sim_node stepped once a second, so the DAQ held the last voltage for 17 minutes and
+    /diagnostics said only 'N deadline misses'. Now the wall clock trips the DAQ within
+    max(1000 / 2 kHz, 2 x 1 s) + 1 s = 3 s, and the silent node is named; a
+    lockstep_timeout_s set at runtime takes effect at once."""
+    diagnostics = Diagnostics(probe_node)
+    procs, recording, applied = driven(processes, probe_node,
+                                       sim={'lockstep_timeout_s': 1.0,
+                                            'daq_watchdog_periods': 1000})
+    processes.kill(procs['actuator_driver'])
+    killed_at = time.monotonic()
+    recording.close()
+    level, message, values = diagnostics.wait_for(
+        '/sim_node', lambda level, message, values: values['daq_watchdog_tripped'] == 'True',
+        30, what='the DAQ watchdog tripped on wall-clock time')
+    print(f'DAQ watchdog tripped {time.monotonic() - killed_at:.1f} s after the kill '
+          f'(seen on /diagnostics)')
+    assert level == DiagnosticStatus.ERROR and float(values['held_voltage_v']) == 0.0
+    assert 'no answer from actuator_driver for' in message, message
+    assert float(values['no_answer_s']) > 1.0
+    log = lambda: processes.log(procs['sim_node'])  # noqa: E731
+    wait_until(lambda: 'DAQ watchdog: no answer from actuator_driver' in log(), 10,
+               what='the trip in the log')
+    assert '[WARN]' in log() and 'no answer from actuator_driver for' in log()
+    # a shorter timeout set now: the dead driver costs 2 ms a sample, not the old 50 ms
+    with ParameterClient('sim_node', timeout_s=30.0, node=probe_node) as client:
+        assert client.set('lockstep_timeout_s', 0.002) == (True, '')
+    diagnostics.wait_for('/sim_node', lambda level, message, values:
+                         float(values['rate_hz']) > 100.0, 30,
+                         what='sim_node stepping at the new timeout')
+    diagnostics.close()
 
 
 def test_a_rejected_voltage_limit_names_the_ros_parameter(processes, probe_node):
