@@ -131,7 +131,8 @@ class ActuatorStatus:
     watchdog_trips: int
     emergency_stops: int
     faults: int
-    fault_reason: str  #: why the last fault was latched ('' if none)
+    fault_reason: str  #: why the fault in force was latched ('' unless state is FAULT)
+    last_fault_reason: str  #: why the last fault was latched, kept after re-arming ('' if none)
 
 
 # Operator settings that may change while running; the hardware description may not.
@@ -161,7 +162,8 @@ class ActuatorSafety:
 
     * Starts DISARMED with 0 V applied.
     * :meth:`arm` moves DISARMED, ESTOP or FAULT to ARMED, but only once the output is back at
-      0 V (it returns False while a ramp-down is in progress, and the caller retries). So
+      0 V (it returns False while a ramp-down is in progress, and the caller retries); it
+      then ``fault_reason`` is empty again, the reason stays in ``last_fault_reason``. So
       an e-stop cannot be cleared while the actuator is still energised, and arming always
       starts from a known 0 V with target 0 V until the first fresh command.
     * :meth:`disarm` moves ARMED to DISARMED; in ESTOP or FAULT it does nothing (only
@@ -305,7 +307,8 @@ class ActuatorSafety:
         Parameters
         ----------
         reason : str
-            What went wrong, kept for diagnostics (:attr:`ActuatorStatus.fault_reason`).
+            What went wrong, for diagnostics: :attr:`ActuatorStatus.fault_reason` while
+            in FAULT, :attr:`ActuatorStatus.last_fault_reason` until the next fault.
         """
         self._state = ArmState.FAULT
         self._target_v = 0.0
@@ -438,4 +441,5 @@ class ActuatorSafety:
             state=self._state, watchdog_tripped=self._watchdog_tripped,
             applied_v=self.applied_v, dac_code=self._code, target_v=self._target_v,
             effective_limit_v=self._limits.effective_limit_v,
-            fault_reason=self._fault_reason, **self._counts)
+            fault_reason=self._fault_reason if self._state is ArmState.FAULT else '',
+            last_fault_reason=self._fault_reason, **self._counts)

@@ -181,6 +181,23 @@ def test_emergency_stop_latches_ramps_down_and_rearms_only_at_zero():
     assert safety.status.emergency_stops == 1
 
 
+def test_rearming_clears_the_fault_reason_and_keeps_it_as_the_last_fault():
+    """Found by a new user: ARMED again, /diagnostics still showed the old fault's reason."""
+    safety = armed()
+    safety.command(50.0)
+    run(safety, 5)
+    safety.fault('scan clock went back')
+    assert safety.status.fault_reason == 'scan clock went back'
+    run(safety, 30)
+    assert safety.arm() and safety.state is ArmState.ARMED
+    status = safety.status
+    assert status.fault_reason == '' and status.last_fault_reason == 'scan clock went back'
+    assert status.faults == 1
+    safety.emergency_stop()  # an e-stop is no fault: the last fault stays the same
+    assert safety.status.fault_reason == ''
+    assert safety.status.last_fault_reason == 'scan clock went back'
+
+
 def test_watchdog_holds_a_command_for_n_periods_then_ramps_to_zero():
     limits = ActuatorLimits(watchdog_periods=5)
     safety = armed(limits)
