@@ -10,6 +10,8 @@ import os
 from shearpiezo_ros import params_files
 
 SCALARS_TO_PLOT = ('/sensor/voltage', '/controller/actuator_command', '/laser/tip_displacement')
+BAG_HELP = 'bag directory (rosbag2: MCAP or sqlite3)'
+OVERWRITE_HELP = 'replace an existing output file (default: refuse it)'
 
 
 def register(subparsers):
@@ -19,49 +21,55 @@ def register(subparsers):
     record = verbs.add_parser('record', help='record the graph\'s topics into a bag')
     record.add_argument('-o', '--output', default='', help='bag directory '
                         '(default: rosbag2_<date>-<time>)')
-    record.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
+    record.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap',
+                        help='storage format of the bag: mcap or sqlite3 (default '
+                             '%(default)s)')
     record.add_argument('--metadata-version', type=int, choices=(8, 9), default=9,
-                        help='9 for Jazzy and Kilted (default), 8 for Humble')
+                        help='rosbag2 metadata version: 9 for Jazzy and Kilted, 8 for Humble '
+                             '(default %(default)s)')
     record.add_argument('--duration', type=float, default=0.0,
-                        help='seconds of bag (sample) time, then close; 0 = until Ctrl-C')
+                        help='bag (sample) time to record [s], then close; 0 = until Ctrl-C '
+                             '(default %(default)g)')
     record.add_argument('--overwrite', action='store_true', help='replace an existing bag')
     record.add_argument('topics', nargs='*', help='topics (default: every topic of the '
                         'graph, /parameter_events and /rosout)')
     record.set_defaults(func=run_record)
 
     info = verbs.add_parser('info', help='topics, counts, rates, duration, parameter changes')
-    info.add_argument('bag')
+    info.add_argument('bag', help=BAG_HELP)
     info.add_argument('--json', action='store_true', help='the summary as JSON')
     info.set_defaults(func=run_info)
 
     export = verbs.add_parser('export', help='chosen topics to CSV or .npz')
-    export.add_argument('bag')
+    export.add_argument('bag', help=BAG_HELP)
     export.add_argument('-o', '--output', required=True, help='a .csv or .npz file')
     export.add_argument('--topics', nargs='+', help='default: every Vector3Stamped topic')
-    export.add_argument('--overwrite', action='store_true')
+    export.add_argument('--overwrite', action='store_true', help=OVERWRITE_HELP)
     export.set_defaults(func=run_export)
 
     plot = verbs.add_parser('plot', help='chosen topics against time as a PNG')
-    plot.add_argument('bag')
+    plot.add_argument('bag', help=BAG_HELP)
     plot.add_argument('-o', '--output', required=True, help='a .png file')
     plot.add_argument('--topics', nargs='+', help=f'default: {", ".join(SCALARS_TO_PLOT)}')
-    plot.add_argument('--overwrite', action='store_true')
+    plot.add_argument('--overwrite', action='store_true', help=OVERWRITE_HELP)
     plot.set_defaults(func=run_plot)
 
     replay = verbs.add_parser('replay', help='the recorded V_s through the PPF core: are the '
                               'commands bit-identical?')
-    replay.add_argument('bag')
+    replay.add_argument('bag', help=BAG_HELP)
     replay.set_defaults(func=run_replay)
 
     play = verbs.add_parser('play', help='republish a bag (original timing, or lockstep)')
-    play.add_argument('bag')
-    play.add_argument('--rate', type=float, default=1.0, help='speed factor (original timing)')
+    play.add_argument('bag', help=BAG_HELP)
+    play.add_argument('--rate', type=float, default=1.0,
+                      help='speed factor [-] on the original timing (default %(default)g)')
     play.add_argument('--loop', action='store_true', help='start again at the end')
     play.add_argument('--topics', nargs='+', help='default: every topic of the bag')
     play.add_argument('--lockstep', action='store_true', help='send each /sensor/voltage '
                       'sample when the live controller has answered the previous one')
     play.add_argument('--wait-for', nargs='+', default=(), metavar='NODE',
-                      help='start once these nodes (a bag recorder) have subscribed')
+                      help='start once these nodes (a bag recorder) have subscribed '
+                           '(default: once every discovered subscriber is matched)')
     play.set_defaults(func=run_play)
 
 

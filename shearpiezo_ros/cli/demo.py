@@ -29,8 +29,8 @@ def register(subparsers):
                              'x 5 time constants of the fundamental at zeta1 = 0.01, about '
                              '11 s)')
     parser.add_argument('--gain', type=ppf_gain, default=0.3,
-                        help='g of the hand setting the tuner must beat (zeta_f = 0.3, '
-                             'f_f = f1), 0 <= g < 1')
+                        help='PPF gain g [-] of the hand setting the tuner must beat '
+                             '(zeta_f = 0.3, f_f = f1), 0 <= g < 1 (default %(default)g)')
     parser.add_argument('--amplitude', type=amplitude, default=0.1,
                         help='base sine amplitude [m/s^2] of the time response (default '
                              '0.1, the tuner\'s design level; the paper\'s 1 saturates the '

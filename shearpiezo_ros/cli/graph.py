@@ -32,7 +32,7 @@ def register(subparsers):
     up.add_argument('--config', default=None,
                     help='ROS parameter file (default: the package\'s config/sim_rig.yaml)')
     up.add_argument('--duration', type=duration_s, default=0.0,
-                    help='simulated seconds to run, 0 = until Ctrl-C')
+                    help='simulated time to run [s], 0 = until Ctrl-C (default %(default)g)')
     timing = up.add_mutually_exclusive_group()
     timing.add_argument('--lockstep', action='store_true',
                         help='sim_node waits for each answer: deterministic, as fast as '

@@ -72,35 +72,51 @@ def register(subparsers):
 
     p = sub.add_parser('modes', parents=[calibrated, plot],
                        help='natural frequencies and mode shapes')
-    p.add_argument('--n-modes', type=modes, default=6)
+    p.add_argument('--n-modes', type=modes, default=6,
+                   help='number of modes to compute, >= 1 (default %(default)s)')
     p.set_defaults(func=_modes)
     p = sub.add_parser('shear-strain', parents=[calibrated, plot],
                        help='core modal shear strain')
-    p.add_argument('--n-modes', type=modes, default=3)
+    p.add_argument('--n-modes', type=modes, default=3,
+                   help='number of modes whose shear strain is computed, >= 1 (default '
+                        '%(default)s)')
     p.add_argument('--reference-mode', type=modes, default=3,
-                   help='mode (one of 1..--n-modes) the strains are normalised to')
+                   help='mode (one of 1..--n-modes) the strains are normalised to (default '
+                        '%(default)s)')
     p.set_defaults(func=_shear_strain)
     p = sub.add_parser('emcc', parents=[calibrated, plot],
                        help='coupling K_i^2 against actuator position')
-    p.add_argument('--n-modes', type=modes, default=3)
-    p.add_argument('--positions', type=_int_at_least(1), default=40)
-    p.add_argument('--workers', type=_int_at_least(1), default=2)
+    p.add_argument('--n-modes', type=modes, default=3,
+                   help='number of modes whose K_i^2 is computed, >= 1 (default %(default)s)')
+    p.add_argument('--positions', type=_int_at_least(1), default=40,
+                   help='number of actuator positions along the beam, >= 1 (default '
+                        '%(default)s)')
+    p.add_argument('--workers', type=_int_at_least(1), default=2,
+                   help='processes that solve the positions in parallel, >= 1 (default '
+                        '%(default)s)')
     p.set_defaults(func=_emcc)
     p = sub.add_parser('frf', parents=[calibrated, plot], help='MIMO FRF, full and reduced')
-    p.add_argument('--fmin', type=_positive_hz, default=1.0, help='Hz, > 0')
+    p.add_argument('--fmin', type=_positive_hz, default=1.0,
+                   help='lowest frequency [Hz], > 0 (default %(default)g)')
     p.add_argument('--fmax', type=_positive_hz, default=1000.0,
-                   help=f'Hz, > --fmin, <= {MAX_HZ:g}')
-    p.add_argument('--points', type=_int_at_least(1), default=400, help=f'1..{MAX_POINTS}')
+                   help=f'highest frequency [Hz], > --fmin, <= {MAX_HZ:g} (default '
+                        '%(default)g)')
+    p.add_argument('--points', type=_int_at_least(1), default=400,
+                   help=f'number of frequencies, log-spaced, 1..{MAX_POINTS} (default '
+                        '%(default)s)')
     p.add_argument('--n-modes', type=modes, default=DEFAULT_N_MODES,
-                   help='modes of the reduced model')
+                   help='modes of the reduced model, 1..the model\'s (default %(default)s)')
     p.set_defaults(func=_frf)
     p = sub.add_parser('reduce', parents=[calibrated], help=f'write the reduced model ({MODEL})')
-    p.add_argument('--n-modes', type=modes, default=DEFAULT_N_MODES)
+    p.add_argument('--n-modes', type=modes, default=DEFAULT_N_MODES,
+                   help='modes the reduced model keeps, 1..the model\'s (default '
+                        '%(default)s)')
     p.add_argument('--output', type=pathlib.Path, default=None,
                    help=f'default: {MODEL} next to the config, unless that is the installed '
                    'one (then --output must name it)')
     p.add_argument('--plot', type=_no_plots('`model frf --plot DIR` plots the reduced model'),
-                   help=argparse.SUPPRESS)
+                   metavar='DIR', help='refused: reduce writes no plots (`model frf --plot '
+                                       'DIR` plots the reduced model)')
     p.set_defaults(func=_reduce)
     p = sub.add_parser('calibrate', parents=[printed], help='fit parameters to modal data')
     p.add_argument('--fit', action='append', metavar='KEY:LO:HI',
@@ -109,18 +125,22 @@ def register(subparsers):
     p.add_argument('--target', action='append', metavar='MODE=HZ',
                    help='target frequency (default 1=29.5)')
     p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
-                   help='adopt a value before fitting (recorded as adopted, not fitted)')
+                   help='adopt a value before fitting (recorded as adopted, not fitted); '
+                        'repeatable (default: none)')
     p.add_argument('--zeta', type=str, default=None,
-                   help='comma-separated modal damping ratios for the calibrated config')
+                   help='comma-separated modal damping ratios [-] for the calibrated config '
+                        '(default: the --config file\'s damping)')
     p.add_argument('--tolerance', type=float, default=1e-3,
-                   help='largest accepted |relative residual| per target (default 1e-3)')
+                   help='largest accepted |relative residual| [-] per target (default '
+                        '%(default)g)')
     p.add_argument('--force', action='store_true',
                    help='write the config even if the fit misses its targets')
     p.add_argument('--output', type=pathlib.Path, default=None,
                    help=f'default: {CALIBRATED} next to the config, unless that is the '
                    'installed one (then --output must name it)')
     p.add_argument('--plot', type=_no_plots('run `model modes --plot DIR` on its output'),
-                   help=argparse.SUPPRESS)
+                   metavar='DIR', help='refused: calibrate writes no plots (run `model modes '
+                                       '--plot DIR` on its output)')
     p.set_defaults(func=_calibrate)
 
 

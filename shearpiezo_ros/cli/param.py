@@ -35,6 +35,10 @@ def _seconds(text):
     return value
 
 
+POSITIONAL_HELP = {'name': 'parameter name, e.g. gain',
+                   'value': 'the new value as YAML text, e.g. 0.5, true, sine, [1, 2]'}
+
+
 def register(subparsers):
     parser = subparsers.add_parser('param', help='list, get or set a running node\'s parameters')
     verbs = parser.add_subparsers(dest='verb', required=True, metavar='VERB',
@@ -45,9 +49,10 @@ def register(subparsers):
         p = verbs.add_parser(verb, help=help_text, description=help_text)
         p.add_argument('node', help='node name, e.g. /ppf_controller')
         for arg in extra:
-            p.add_argument(arg)
+            p.add_argument(arg, help=POSITIONAL_HELP[arg])
         p.add_argument('--timeout', type=_seconds, default=5.0, metavar='SECONDS',
-                       help='wait this long for the node and each answer (default 5)')
+                       help='wait this long [s] for the node and each answer (default '
+                            '%(default)g)')
         p.set_defaults(func=run)
 
 
