@@ -11,7 +11,8 @@ import math
 import os
 import sys
 
-MAX_SAMPLE_RATE_HZ = 20000.0
+MIN_SAMPLE_RATE_HZ, MAX_SAMPLE_RATE_HZ = 100.0, 20000.0
+MAX_DURATION_S = 600.0  # of simulated time per graph run (demo and time-response)
 
 
 def _number(text, what, low=None, high=None, low_open=False, high_open=False):
@@ -41,6 +42,14 @@ def _gains(text):
     return [_number(g, '--gains', 0.0, 1.0, high_open=True) for g in text.split(',')]
 
 
+# --zeta1's default and what --sample-rate changes, per experiment
+ZETA1_DEFAULT = {'identify': "the model file's, 0.11", 'gains': 'both 0.11 and 0.01',
+                 'time-response': '0.11', 'tune': '0.11'}
+SWEEP = ('; the chirps sweep to 0.4 x it, at most 1000 Hz (10000 for the paper\'s '
+         '1-1000 Hz)')
+RATE_EFFECT = {'identify': SWEEP, 'gains': SWEEP, 'time-response': '', 'tune': SWEEP}
+
+
 def register(subparsers):
     parser = subparsers.add_parser('experiment', help="the paper's experiments on the graph")
     sub = parser.add_subparsers(dest='experiment', required=True, metavar='EXPERIMENT')
@@ -55,36 +64,49 @@ def register(subparsers):
         p.add_argument('--json', action='store_true', help='print the summary as JSON')
         p.add_argument('--out', help=f'output directory (default out/{name}/)')
         p.add_argument('--zeta1', type=str, default=None,
-                       help='damping ratio of mode 1 (gains: default both 0.11 and 0.01)')
+                       help=f'damping ratio of mode 1 [-], 0 < zeta1 < 1: sim_node\'s '
+                            f'damping.zeta1 (default {ZETA1_DEFAULT[name]})')
         p.add_argument('--sample-rate', type=str, default='2000',
-                       help='graph sample rate [Hz] (identify sweeps to 0.4 x it, at most '
-                            '1000 Hz; 10000 for the paper\'s 1-1000 Hz)')
-        p.add_argument('--period', type=str, default='4',
-                       help='chirp period [s] (the frequency resolution is 1/period)')
+                       help=f'graph sample rate [Hz], {MIN_SAMPLE_RATE_HZ:g} to '
+                            f'{MAX_SAMPLE_RATE_HZ:g} (default %(default)s){RATE_EFFECT[name]}')
+        if name != 'time-response':  # the time response has no chirp
+            p.add_argument('--period', type=str, default='4',
+                           help='chirp period [s], 0.5 to 60: the frequency resolution is '
+                                '1/period (default %(default)s)')
         if name in ('identify', 'tune'):
             p.add_argument('--amplitude', type=str, default='190',
-                           help='actuator chirp amplitude [V] (DAC limit 1 V x 200 = 200 V; '
-                                'lowered where the slew limit needs it)')
+                           help='actuator chirp amplitude [V], 0 < A <= 200 (DAC limit 1 V '
+                                'x 200; lowered where the slew limit needs it; default '
+                                '%(default)s)')
             p.add_argument('--periods', type=str, default='3',
-                           help='actuator chirp periods (the first is dropped), >= 3')
+                           help='number of actuator chirp periods, 3 to 100 (the first is '
+                                'dropped; default %(default)s)')
         if name == 'gains':
             p.add_argument('--gains', type=str, default='0,0.1,0.2,0.3,0.5',
-                           help='comma-separated g values, 0 <= g < 1')
+                           help='comma-separated PPF gains g [-], 0 <= g < 1 (default '
+                                '%(default)s)')
         if name == 'time-response':
-            p.add_argument('--gain', type=str, default='0.3', help='PPF gain g, 0 <= g < 1')
+            p.add_argument('--gain', type=str, default='0.3',
+                           help='PPF gain g [-], 0 <= g < 1 (default %(default)s)')
             p.add_argument('--amplitude', type=str, default='1.0',
-                           help='base sine amplitude [m/s^2]')
+                           help='base sine amplitude [m/s^2], 0 < A <= 100 (default '
+                                '%(default)s, the paper\'s)')
             p.add_argument('--switch-at', type=str, default='6',
-                           help='PPF switch-on / disturbance stop time [s]')
-            p.add_argument('--duration', type=str, default='12', help='run length [s]')
+                           help='PPF switch-on and sine stop time [s], 1 to --duration - 1 '
+                                '(default %(default)s)')
+            p.add_argument('--duration', type=str, default='12',
+                           help=f'length of each run [s], 2 to {MAX_DURATION_S:g} (default '
+                                '%(default)s)')
         p.set_defaults(func=run, name=name)
 
 
 def _validate(args):
     """Parse the numeric options in place; ValueError names the option."""
     args.zeta1 = None if args.zeta1 is None else _zeta(args.zeta1)
-    args.sample_rate = _number(args.sample_rate, '--sample-rate', 100.0, MAX_SAMPLE_RATE_HZ)
-    args.period = _number(args.period, '--period', 0.5, 60.0)
+    args.sample_rate = _number(args.sample_rate, '--sample-rate', MIN_SAMPLE_RATE_HZ,
+                               MAX_SAMPLE_RATE_HZ)
+    if args.name != 'time-response':
+        args.period = _number(args.period, '--period', 0.5, 60.0)
     if args.name in ('identify', 'tune'):
         args.amplitude = _number(args.amplitude, '--amplitude', 0.0, 200.0, low_open=True)
         periods = _number(args.periods, '--periods', 3, 100)
@@ -96,8 +118,15 @@ def _validate(args):
     if args.name == 'time-response':
         args.gain = _gain(args.gain)
         args.amplitude = _number(args.amplitude, '--amplitude', 0.0, 100.0, low_open=True)
-        args.duration = _number(args.duration, '--duration', 2.0, 600.0)
+        args.duration = _number(args.duration, '--duration', 2.0, MAX_DURATION_S)
         args.switch_at = _number(args.switch_at, '--switch-at', 1.0, args.duration - 1.0)
+
+
+def options(args):
+    """The options the experiment runs with, ``{dest: value}`` (not where it writes nor
+    how it prints)."""
+    return {k: v for k, v in vars(args).items()
+            if k not in ('func', 'json', 'out', 'command', 'experiment', 'name')}
 
 
 def make_out_dir(args):
@@ -138,7 +167,9 @@ class ProgressBar:
             self.stream.flush()
 
 
-def _print(summary, stream=sys.stdout):
+def _print(summary, stream=None):
+    stream = stream or sys.stdout  # the one in force now (a caller may have redirected it)
+
     def walk(value, indent):
         for key, v in value.items():
             if isinstance(v, dict):
@@ -174,8 +205,7 @@ def run(args):
 def _run(args, out):
     from shearpiezo_ros.experiments import drivers, outputs, summary
     bar = ProgressBar(args.name)
-    settings = {k: v for k, v in vars(args).items()
-                if k not in ('func', 'json', 'out', 'command', 'experiment', 'name')}
+    settings = summary.settings(args.name, options(args))
     with outputs.staged(out) as staging:
         args.out = staging  # everything gathers here, moved into out once it is all done
         try:

@@ -115,10 +115,9 @@ def run_identify(opts, report):
     corner = model_only.corner_hz(model)
     model_plant = model_only.plant_frf(model)
     predicted = _ident_figures(model_only.identify(model_plant, corner))
-    figures = {'predicted': predicted, 'sample_rate_hz': opts.sample_rate}
+    figures = {'predicted': predicted}
     notes = []
     if opts.model_only:
-        figures.update(predicted)
         return figures, notes, lambda out: []
     plant, est, f_stop, note, wall = identify_run(opts.sample_rate, opts.zeta1,
                                                   opts.amplitude, opts.period, opts.periods,
@@ -241,7 +240,7 @@ def run_gains(opts, report):
             if row['gain'] in measured:
                 out['measured'] = measured[row['gain']]
             rows.append(out)
-    figures = {'rows': rows, 'sample_rate_hz': opts.sample_rate}
+    figures = {'rows': rows}
     if walls:
         figures['wall_s'] = float(sum(walls))
 
@@ -308,11 +307,9 @@ def run_time_response(opts, report):
     model = model_only.load(zeta1=zeta)
     pred = model_only.time_response_figures(model, opts.gain, opts.amplitude,
                                             opts.sample_rate, opts.switch_at, opts.duration)
-    figures = {'zeta1': zeta, 'gain': opts.gain, 'f1_hz': pred['f1_hz'],
-               'disturbance_amplitude_m_per_s2': opts.amplitude,
+    figures = {'zeta1': zeta, 'f1_hz': pred['f1_hz'],  # the settings hold gain and amplitude
                'predicted': pred['predicted'], 'saturating': pred['saturating'],
-               'linear_limit_m_per_s2': pred['linear_limit_m_per_s2'],
-               'sample_rate_hz': opts.sample_rate}
+               'linear_limit_m_per_s2': pred['linear_limit_m_per_s2']}
     notes = []
     runs = None
     if not opts.model_only:
@@ -381,7 +378,7 @@ def run_tune(opts, report):
     result = tuner.tune(plant, ident['f1_hz'], ident['h0_v_per_v'])
     tuned, paper = result['params'], result['paper_params']
     figures = {'f1_hz': ident['f1_hz'], 'zeta1': ident['zeta1'],
-               'h0_v_per_v': ident['h0_v_per_v'], 'sample_rate_hz': opts.sample_rate,
+               'h0_v_per_v': ident['h0_v_per_v'],
                'tuned': {**setting_figures(tuned),
                          'predicted': summary.documented(result['figures'])},
                'paper': {**setting_figures(paper),

@@ -1,7 +1,8 @@
 """The experiments' JSON summaries: documented keys, SI units, written atomically.
 
 Every figure an experiment reports is one of :data:`KEYS` (unit in the description); the
-settings it ran with go under ``settings``. Figures are numbers, null (not measured), or
+settings it ran with go under ``settings``, each one of :data:`SETTINGS`, with its unit in
+its name as the figures have (:func:`settings` names the command-line options so). Figures are numbers, null (not measured), or
 for tables lists of objects with the same keys. Non-finite numbers are written as strings
 ('inf', '-inf', 'nan') so that the file stays strict JSON.
 """
@@ -64,6 +65,39 @@ KEYS = {
 }
 
 
+SETTINGS = {
+    'model_only': 'figures from the reduced model only, no graph run',
+    'zeta1': 'damping ratio of mode 1 set on sim_node [-] (null: the model file\'s)',
+    'sample_rate_hz': 'the graph\'s sample rate [Hz]',
+    'period_s': 'chirp period [s]',
+    'periods': 'number of actuator chirp periods (the first dropped)',
+    'amplitude_v': 'actuator chirp amplitude [V]',
+    'amplitude_m_per_s2': 'base sine amplitude [m/s^2]',
+    'gains': 'PPF gains g [-]',
+    'gain': 'PPF gain g [-]',
+    'switch_at_s': 'PPF switch-on and sine stop time [s]',
+    'duration_s': 'length of each graph run [s]',
+    'identify_period_s': 'identification chirp period [s]',
+    'identify_periods': 'number of identification chirp periods',
+    'identify_amplitude_v': 'identification chirp amplitude [V]',
+    'event_s': 'PPF switch-on and sine stop time [s]',
+    'hand_gain': 'PPF gain g of the hand setting [-]',
+}
+# Command-line option (argparse dest) -> setting, where the option's name has no unit.
+_OPTION_SETTINGS = {'sample_rate': 'sample_rate_hz', 'period': 'period_s',
+                    'switch_at': 'switch_at_s', 'duration': 'duration_s'}
+# --amplitude is volts on the actuator or a base acceleration, by experiment.
+_AMPLITUDE_SETTINGS = {'identify': 'amplitude_v', 'tune': 'amplitude_v',
+                       'time-response': 'amplitude_m_per_s2'}
+
+
+def settings(experiment, options):
+    """The ``settings`` of a summary from the command-line options ``{dest: value}`` of
+    ``experiment``: the same values, under names that carry their units."""
+    names = {**_OPTION_SETTINGS, 'amplitude': _AMPLITUDE_SETTINGS.get(experiment, 'amplitude')}
+    return {names.get(option, option): value for option, value in options.items()}
+
+
 def _clean(value):
     if isinstance(value, dict):
         return {str(k): _clean(v) for k, v in value.items()}
@@ -104,7 +138,7 @@ def make(experiment, settings, figures, notes=()):
     experiment : str
         'identify', 'gains', 'time-response', 'tune'.
     settings : dict
-        What the experiment ran with (SI units in the names), free-form.
+        What the experiment ran with: keys of :data:`SETTINGS` only.
     figures : dict
         Keys of :data:`KEYS` only, at every level (a dict value holds KEYS, a list value
         rows of KEYS).
@@ -114,9 +148,12 @@ def make(experiment, settings, figures, notes=()):
     Raises
     ------
     ValueError
-        On a key that is not documented in :data:`KEYS`.
+        On a figure not documented in :data:`KEYS` or a setting not in :data:`SETTINGS`.
     """
     _check_figures(figures, experiment)
+    unknown = sorted(set(settings) - set(SETTINGS))
+    if unknown:
+        raise ValueError(f'{experiment}: undocumented setting {unknown[0]!r}')
     return _clean({'experiment': experiment, 'settings': settings, **figures,
                    'notes': list(notes)})
 

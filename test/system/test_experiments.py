@@ -87,7 +87,7 @@ def test_each_graph_run_leaves_its_bag_in_the_output_directory(results, case):
     names = {p.name for p in out.iterdir()}
     assert {n for n in names if n.startswith('bag_')} == BAGS[case]
     assert not [n for n in names if n.startswith('.')]  # no staging or scratch left
-    rate = printed['settings']['sample_rate']
+    rate = printed['settings']['sample_rate_hz']
     for name in BAGS[case]:
         bag = open_bag(out / name)
         assert bag.damage is None
@@ -101,8 +101,8 @@ def test_each_graph_run_leaves_its_bag_in_the_output_directory(results, case):
 
 def test_the_time_response_figures_are_read_from_its_bags(results):
     _, out, printed = results('time-response')
-    switch, duration = printed['settings']['switch_at'], printed['settings']['duration']
-    rate = printed['settings']['sample_rate']
+    switch, duration = printed['settings']['switch_at_s'], printed['settings']['duration_s']
+    rate = printed['settings']['sample_rate_hz']
     tip = open_bag(out / 'bag_switch').scalars(topics.TIP_LASER.name)
     t = (tip.stamp_ns / (1e9 / rate)).round() / rate
     assert time_response.steady_amplitude(t, tip.value, switch - 1, switch) == pytest.approx(
@@ -119,7 +119,7 @@ def test_identify_on_the_graph_agrees_with_the_model_only_path(results):
         _, _, measured = results(case)
         model = shearpiezo('experiment', 'identify', '--model-only', '--json', '--out',
                            str(results(case)[1] / 'model'), *SHORT[case][2:])
-        predicted = json.loads(model.stdout)
+        predicted = json.loads(model.stdout)['predicted']
         assert measured['f1_hz'] == pytest.approx(predicted['f1_hz'], rel=0.01)
         assert measured['zeta1'] == pytest.approx(predicted['zeta1'], rel=0.10)
         assert measured['zeta1'] == pytest.approx(zeta, rel=0.10)

@@ -43,3 +43,33 @@ def test_a_failed_write_leaves_the_old_file(tmp_path):
     with pytest.raises(TypeError):
         summary.write(path, {'x': object()})
     assert path.read_text() == 'old' and list(tmp_path.iterdir()) == [path]
+
+
+# -- settings: what an experiment ran with, units in the names as in the figures ---------
+def test_experiment_options_become_settings_with_units_in_their_names():
+    options = {'model_only': True, 'zeta1': None, 'sample_rate': 2000.0, 'period': 4.0,
+               'amplitude': 190.0, 'periods': 3}
+    assert summary.settings('identify', options) == {
+        'model_only': True, 'zeta1': None, 'sample_rate_hz': 2000.0, 'period_s': 4.0,
+        'amplitude_v': 190.0, 'periods': 3}
+    assert summary.settings('time-response', {'amplitude': 1.0, 'switch_at': 6.0,
+                                              'duration': 12.0, 'gain': 0.3}) == {
+        'amplitude_m_per_s2': 1.0, 'switch_at_s': 6.0, 'duration_s': 12.0, 'gain': 0.3}
+    assert summary.settings('tune', {'amplitude': 150.0}) == {'amplitude_v': 150.0}
+
+
+@pytest.mark.parametrize('experiment', ['identify', 'gains', 'time-response', 'tune'])
+def test_every_setting_of_every_experiment_is_documented(experiment):
+    """Parsed by the real command line: each option's setting is a documented key."""
+    from shearpiezo_ros.cli import experiment as cli, main
+    args = main.build_parser(['experiment']).parse_args(['experiment', experiment])
+    cli._validate(args)
+    settings = summary.settings(experiment, cli.options(args))
+    assert settings and set(settings) <= set(summary.SETTINGS), sorted(settings)
+    made = summary.make(experiment, settings, {})
+    assert made['settings'] == settings
+
+
+def test_an_undocumented_setting_is_refused_by_name():
+    with pytest.raises(ValueError, match="undocumented setting 'amplitude'"):
+        summary.make('identify', {'amplitude': 190.0}, {})
