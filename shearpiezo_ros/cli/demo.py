@@ -13,6 +13,7 @@ import sys
 import time
 
 from shearpiezo_ros import paths
+from shearpiezo_ros.cli.experiment import MAX_DURATION_S, out_dir
 
 # Each half of a time-response run: a transient of this many time constants
 # 1/(zeta_1 w_1) of the fundamental (e^-5 < 1 % left), then a window as long in which the
@@ -24,10 +25,10 @@ def register(subparsers):
     parser = subparsers.add_parser('demo', help='identify, tune and the time response, on '
                                    'the simulated graph at both damping levels')
     parser.add_argument('--duration', type=seconds, default=12.0,
-                        help='simulated seconds of each time-response run, PPF switched on '
-                             'half-way (default 12, the paper\'s switch at 6 s; at least 4 '
-                             'x 5 time constants of the fundamental at zeta1 = 0.01, about '
-                             '11 s)')
+                        help='simulated time of each time-response run [s], PPF switched '
+                             'on half-way (default %(default)g, the paper\'s switch at 6 s; '
+                             'at least 4 x 5 time constants of the fundamental at zeta1 = '
+                             f'0.01, about 11 s; at most {MAX_DURATION_S:g} s)')
     parser.add_argument('--gain', type=ppf_gain, default=0.3,
                         help='PPF gain g [-] of the hand setting the tuner must beat '
                              '(zeta_f = 0.3, f_f = f1), 0 <= g < 1 (default %(default)g)')
@@ -51,13 +52,15 @@ def amplitude(text):
 
 
 def seconds(text):
-    """argparse type: a finite duration > 0 [s] (checked against the model in ``run``)."""
+    """argparse type: a duration 0 < T <= MAX_DURATION_S [s], the cap of `experiment
+    time-response` (its lower bound is checked against the model in ``run``)."""
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"'{text}' is not a number of seconds") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f'must be finite and > 0 s, got {text}')
+    if not (math.isfinite(value) and 0 < value <= MAX_DURATION_S):
+        raise argparse.ArgumentTypeError(f'must be > 0 and <= {MAX_DURATION_S:g} s, '
+                                         f'got {text}')
     return value
 
 
@@ -109,26 +112,22 @@ def run(args):
         raise ValueError(f'--duration {args.duration:g} s is too short for the response to '
                          f'settle before and after PPF is switched on; give at least '
                          f'{math.ceil(shortest * 10) / 10:g} s')
-    from shearpiezo_ros.cli.experiment import make_out_dir
-    out, created = make_out_dir(args)
-    from sim_node.model import headline
-    figures = headline(paths.config_path('beam_calibrated.yaml'))
-    print('Reduced model of the calibrated rig (config/beam_calibrated.yaml):')
-    for key, value in figures.items():
-        print(f'  {key}: {value}')
-    from shearpiezo_ros.experiments import demo
-    plan = demo.Plan(amplitude_m_per_s2=args.amplitude, event_s=args.duration / 2,
-                     duration_s=args.duration, hand_gain=args.gain)
-    _print_plan(plan)
-    started = time.monotonic()
-    try:
-        written = _run(plan, out)
-    except KeyboardInterrupt:
-        print('shearpiezo demo: stopped before the run was over', file=sys.stderr)
-        return 130
-    finally:
-        if created and not os.listdir(out):  # leave nothing behind a failed run
-            os.rmdir(out)
+    with out_dir(args) as out:
+        from sim_node.model import headline
+        figures = headline(paths.config_path('beam_calibrated.yaml'))
+        print('Reduced model of the calibrated rig (config/beam_calibrated.yaml):')
+        for key, value in figures.items():
+            print(f'  {key}: {value}')
+        from shearpiezo_ros.experiments import demo
+        plan = demo.Plan(amplitude_m_per_s2=args.amplitude, event_s=args.duration / 2,
+                         duration_s=args.duration, hand_gain=args.gain)
+        _print_plan(plan)
+        started = time.monotonic()
+        try:
+            written = _run(plan, out)
+        except KeyboardInterrupt:
+            print('shearpiezo demo: stopped before the run was over', file=sys.stderr)
+            return 130
     print(f'\nwrote {out}/: {", ".join(written)} ({time.monotonic() - started:.0f} s)')
     return 0
 

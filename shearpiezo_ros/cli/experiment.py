@@ -6,6 +6,7 @@ run (``bag_<run>/``, MCAP) to ``--out`` (default out/<experiment>/), all at once
 succeeded, prints the summary (``--json``: as JSON) and shows a progress bar on stderr
 while the graph runs.
 """
+import contextlib
 import json
 import math
 import os
@@ -129,18 +130,37 @@ def options(args):
             if k not in ('func', 'json', 'out', 'command', 'experiment', 'name')}
 
 
-def make_out_dir(args):
+@contextlib.contextmanager
+def out_dir(args):
     """The output directory ``args.out`` (default out/<args.name>/), created now (so a bad
-    --out fails before any run); returns (path, created)."""
+    --out fails before any run); on the way out, the directories created here are removed
+    again if nothing was written into them (a failed or interrupted run leaves nothing)."""
     out = args.out or os.path.join('out', args.name)
-    created = not os.path.isdir(out)
+    created = _missing_directories(out)
     try:
         os.makedirs(out, exist_ok=True)
     except OSError as error:
         raise ValueError(f'--out {out}: cannot create the directory ({error.strerror})')
-    if not os.access(out, os.W_OK | os.X_OK):
-        raise ValueError(f'--out {out}: the directory is not writable')
-    return out, created
+    try:
+        if not os.access(out, os.W_OK | os.X_OK):
+            raise ValueError(f'--out {out}: the directory is not writable')
+        yield out
+    finally:
+        for path in created:  # innermost first; a directory with anything in it stays
+            try:
+                os.rmdir(path)
+            except OSError:
+                break
+
+
+def _missing_directories(path):
+    """The directories that creating ``path`` would create, innermost first."""
+    missing = []
+    path = os.path.abspath(path)
+    while not os.path.exists(path):
+        missing.append(path)
+        path = os.path.dirname(path)
+    return missing
 
 
 class ProgressBar:
@@ -190,16 +210,13 @@ def _print(summary, stream=None):
 
 def run(args):
     _validate(args)
-    out, created = make_out_dir(args)
-    try:
-        return _run(args, out)
-    except KeyboardInterrupt:
-        print(f'shearpiezo experiment {args.name}: interrupted, nothing written',
-              file=sys.stderr)
-        return 130
-    finally:
-        if created and not os.listdir(out):  # leave nothing behind a failed run
-            os.rmdir(out)
+    with out_dir(args) as out:
+        try:
+            return _run(args, out)
+        except KeyboardInterrupt:
+            print(f'shearpiezo experiment {args.name}: interrupted, nothing written',
+                  file=sys.stderr)
+            return 130
 
 
 def _run(args, out):

@@ -5,6 +5,7 @@ import contextlib
 import io
 import math
 import os
+import signal
 import subprocess
 import sys
 
@@ -13,6 +14,7 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from harness.processes import wait_until
 from shearpiezo_ros import paths, signals
 from shearpiezo_ros.cli import graph, main
 
@@ -96,6 +98,28 @@ def test_demo_refuses_a_run_too_short_to_settle(duration):
     run = shearpiezo('demo', '--duration', duration)
     assert_one_line_refusal(run, '--duration')
     assert run.stdout == ''  # refused before the model figures
+
+
+@pytest.mark.parametrize('duration', ['1e9', '601'])
+def test_demo_caps_the_duration_as_the_time_response_does_and_leaves_no_output(
+        tmp_path, duration):
+    """Found by a new user: --duration 1e9 was accepted, and left an empty out/ behind."""
+    run = shearpiezo('demo', '--duration', duration, cwd=tmp_path)
+    assert_one_line_refusal(run, '--duration', '600')
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_interrupted_experiment_leaves_no_empty_directory_behind(tmp_path):
+    """The directories `--out a/b` created are removed again when nothing was written."""
+    proc = subprocess.Popen([SHEARPIEZO, 'experiment', 'identify', '--model-only', '--out',
+                             'a/b'], cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    wait_until(lambda: (tmp_path / 'a' / 'b').is_dir() or proc.poll() is not None, 60,
+               interval=0.005, what='the output directory created')
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and err.strip().splitlines()[-1].endswith('interrupted'), err
+    assert list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.parametrize('argv, word', [
