@@ -102,7 +102,7 @@ def node_of(section):
     return section.rstrip('/').rsplit('/', 1)[-1]
 
 
-def problems(paths, schema):
+def problems(paths, schema, unknown_sections=True):
     """One line per entry of the files that no node would use.
 
     Parameters
@@ -114,6 +114,9 @@ def problems(paths, schema):
         sections' entries are checked; sections of the rig's other nodes (``NODE_NAMES``)
         are accepted unchecked. Wildcard entries are checked only when the schema holds
         every node of the rig (one of them may declare what another does not).
+    unknown_sections : bool
+        Report sections that name no node of the rig (False: someone else did, e.g.
+        ``graph up`` for the nodes it starts, so that each is said once).
     """
     known = set(NODE_NAMES) | set(schema)
     complete = known == set(schema)
@@ -125,8 +128,9 @@ def problems(paths, schema):
             if node is None:
                 declared = everywhere if complete else None
             elif node not in known:
-                found.append(f'params file {path}: section {section!r} names no node of the '
-                             f'rig{_suggestion(node, known)}')
+                if unknown_sections:
+                    found.append(f'params file {path}: section {section!r} names no node of '
+                                 f'the rig{_suggestion(node, known)}')
                 continue
             else:
                 declared = schema.get(node)

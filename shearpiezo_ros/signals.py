@@ -17,6 +17,7 @@ import signal
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 GRAPH_PID_ENV = 'SHEARPIEZO_GRAPH_PID'  # set by `graph up` for the nodes it starts
 GO_FD_ENV = 'SHEARPIEZO_GO_FD'  # the pipe on which `graph up` says "start"
+STARTED_FD_ENV = 'SHEARPIEZO_STARTED_FD'  # the pipe on which a node says "started"
 _PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
 
@@ -59,17 +60,30 @@ def keep_discovery_local(environ=os.environ):
 
 def die_with_graph():
     """In a node that ``graph up`` started: have the kernel send SIGTERM when ``graph up``
-    dies, however it dies; raise Stopped if it is already gone."""
+    dies, however it dies; raise Stopped if it is already gone. Returns whether ``graph
+    up`` started this process."""
     try:
         parent = int(os.environ.pop(GRAPH_PID_ENV, ''))
     except ValueError:
-        return
+        return False
     try:
         ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
     except (OSError, AttributeError):  # not Linux: the graph's own stop still applies
-        return
+        return True
     if os.getppid() != parent:  # it died before the prctl took effect
         raise Stopped(signal.SIGTERM)
+    return True
+
+
+def say_started():
+    """In a node that ``graph up`` started: tell it (one byte on a pipe) that the node is
+    built and about to spin, so that ``graph up`` knows when start-up is over."""
+    try:
+        fd = int(os.environ.pop(STARTED_FD_ENV, ''))
+        os.write(fd, b'1')
+        os.close(fd)
+    except (ValueError, OSError):  # not started by graph up, or it is gone
+        pass
 
 
 def wait_for_go():

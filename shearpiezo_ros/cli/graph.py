@@ -188,31 +188,51 @@ def node_command(name, config, strict, override_fd):
 
 def run_processes(config, overrides, strict, claim_fd, check):
     """Start the nodes (they wait on the go pipe while ``check`` looks for another graph),
-    then wait until a stop signal or until one exits, and stop all."""
+    then wait until a stop signal or until one exits, and stop all. Start-up lasts until
+    every node has said on the started pipe that it is built: a stop signal before that
+    raises signals.Stopped, as in the composed graph."""
     override_fd = overrides_fd(overrides)
     go_read, go_write = os.pipe()
+    started_read, started_write = os.pipe()
+    os.set_blocking(started_read, False)
     env = {**os.environ, signals.GRAPH_PID_ENV: str(os.getpid()),
-           signals.GO_FD_ENV: str(go_read)}
-    procs, stop, ended = {}, [], {}
+           signals.GO_FD_ENV: str(go_read), signals.STARTED_FD_ENV: str(started_write)}
+    procs, stop, ended, started = {}, [], {}, 0
     previous = signals.install(lambda signum, _: stop.append(signum))
     try:
         for name in NODE_NAMES:
             if not stop:
                 procs[name] = subprocess.Popen(
                     node_command(name, config, strict, override_fd), env=env,
-                    pass_fds=(override_fd, claim_fd, go_read), start_new_session=True)
+                    pass_fds=(override_fd, claim_fd, go_read, started_write),
+                    start_new_session=True)
         os.close(go_read)
+        os.close(started_write)
         check.result(stop)
         os.write(go_write, b'1' * len(procs))
         while not stop and all(p.poll() is None for p in procs.values()):
+            started += _bytes_waiting(started_read)
             time.sleep(0.02)
+        started += _bytes_waiting(started_read)
         ended = {name: p.returncode for name, p in procs.items() if p.returncode is not None}
     finally:
         os.close(go_write)  # a node still waiting for "start" exits now
         killed = stop_all(procs)
         signals.restore(previous)
         os.close(override_fd)
-    return report(ended if not stop else {}, killed)
+        os.close(started_read)
+    starting = started < len(NODE_NAMES)
+    if stop and starting:
+        raise signals.Stopped(stop[0])
+    return report(ended if not stop else {}, killed, starting)
+
+
+def _bytes_waiting(fd):
+    """How many bytes the non-blocking pipe ``fd`` holds now (read and dropped)."""
+    try:
+        return len(os.read(fd, 64))
+    except BlockingIOError:
+        return 0
 
 
 def stop_all(procs, timeout_s=STOP_TIMEOUT_S):
@@ -240,9 +260,12 @@ def _signal_group(proc, sig):
         pass
 
 
-def report(ended, killed):
-    """Exit status of the graph: 0 when sim_node finished or the user stopped it; else one
+def report(ended, killed, starting=False):
+    """Exit status of the graph: 0 when sim_node finished or the user stopped it; 2 when a
+    node refused to start (it said why in one line, as the composed graph does); else one
     line per node that ended on its own (the node printed why)."""
+    if starting and 2 in ended.values():
+        return 2
     failed = {name: code for name, code in ended.items()
               if not (name == 'sim_node' and code == 0)}
     for name, code in failed.items():
@@ -253,8 +276,15 @@ def report(ended, killed):
 
 
 def run_composed(config, overrides, strict, check):
+    """The five nodes in this process; a node that refuses to start is one line named
+    after it and status 2, as the node's own process says it."""
     from shearpiezo_ros.nodes import common, graph_nodes  # while ``check`` looks
     check.result()
-    with graph_nodes.composed(config, overrides, strict=strict, prog=PROG) as nodes:
-        common.spin_nodes(nodes, nodes[0].get_parameter('executor').value)
+    try:
+        with graph_nodes.composed(config, overrides, strict=strict, prog=PROG,
+                                  sections=False) as nodes:  # check_sections did them
+            common.spin_nodes(nodes, nodes[0].get_parameter('executor').value)
+    except graph_nodes.NodeRefused as refused:
+        print(f'{refused.node}: error: {refused.reason}', file=sys.stderr)
+        return 2
     return 0

@@ -312,9 +312,11 @@ def main_for(*node_classes, args=None):
     previous = signals.install()  # until spin_nodes takes over: raise signals.Stopped
     nodes = None
     try:
-        signals.die_with_graph()
+        by_graph = signals.die_with_graph()
         signals.wait_for_go()
-        nodes = start_nodes(prog, node_classes, argv)
+        # graph up has checked the file's sections: each is said once, not by every node
+        nodes = start_nodes(prog, node_classes, argv, sections=not by_graph)
+        signals.say_started()
         spin_nodes(nodes, nodes[0].get_parameter('executor').value)
     except signals.Stopped as stopped:
         if nodes is None and stopped.signum == signal.SIGINT:
@@ -325,9 +327,10 @@ def main_for(*node_classes, args=None):
         rclpy.try_shutdown()
 
 
-def start_nodes(prog, node_classes, argv):
-    """rclpy initialised from ``argv`` and the nodes built and checked; a failure with a
-    reason is one line on stderr and SystemExit(2)."""
+def start_nodes(prog, node_classes, argv, sections=True):
+    """rclpy initialised from ``argv`` and the nodes built and checked (the params files'
+    sections too, if ``sections``); a failure with a reason is one line on stderr and
+    SystemExit(2)."""
     paths = params_files.paths_in(argv)
     try:
         for path in paths:  # a broken file in one line, before rcl's multi-line report
@@ -335,18 +338,21 @@ def start_nodes(prog, node_classes, argv):
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
         nodes = [cls() for cls in node_classes]
         report_params_file_problems(
-            prog, paths, nodes, strict='--strict' in rclpy.utilities.remove_ros_args(argv)[1:])
+            prog, paths, nodes, strict='--strict' in rclpy.utilities.remove_ros_args(argv)[1:],
+            sections=sections)
         return nodes
     except (ValueError, RuntimeError, FileNotFoundError) as error:
         print(f'{prog}: error: {error}', file=sys.stderr)
         raise SystemExit(2) from None
 
 
-def report_params_file_problems(prog, paths, nodes, strict):
+def report_params_file_problems(prog, paths, nodes, strict, sections=True):
     """Warn on stderr about entries of the params files at ``paths`` that ``nodes`` would
-    ignore; with ``strict``, refuse them (ValueError, one line)."""
+    ignore (and sections that name no node, if ``sections``); with ``strict``, refuse them
+    (ValueError, one line)."""
     found = params_files.problems(paths, {node.get_name(): node.declared_names()
-                                          for node in nodes})
+                                          for node in nodes},
+                                    unknown_sections=sections)
     if strict and found:
         raise ValueError(found[0] + (f' (and {len(found) - 1} more)' if found[1:] else '')
                          + '; fix the file, or run without --strict')

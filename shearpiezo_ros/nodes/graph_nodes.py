@@ -18,10 +18,19 @@ CLASSES = dict(zip(NODE_NAMES, (ActuatorDriver, PpfControllerNode, SensorAcquisi
 START_UP_ERRORS = (ValueError, RuntimeError, FileNotFoundError)
 
 
+class NodeRefused(ValueError):
+    """A node refused to start (its parameters, its params-file entries): the node's name
+    and its reason."""
+
+    def __init__(self, node, reason):
+        super().__init__(f'{node}: {reason}')
+        self.node, self.reason = node, str(reason)
+
+
 def build_all(sim_overrides=(), **node_options):
     """Instantiate every node; ``sim_overrides`` are rclpy Parameters for sim_node and
     ``node_options`` go to every node (``context=...``). A node that refuses its
-    parameters raises ValueError naming the node."""
+    parameters raises NodeRefused."""
     nodes = []
     for name, cls in CLASSES.items():
         options = dict(node_options)
@@ -30,7 +39,7 @@ def build_all(sim_overrides=(), **node_options):
         try:
             nodes.append(cls(**options))
         except START_UP_ERRORS as error:
-            raise ValueError(f'{name}: {error}') from None
+            raise NodeRefused(name, error) from None
     return nodes
 
 
@@ -47,12 +56,21 @@ def initialised(config):
 
 
 @contextlib.contextmanager
-def composed(config, sim_overrides=None, strict=False, prog='shearpiezo'):
+def composed(config, sim_overrides=None, strict=False, prog='shearpiezo', sections=True):
     """rclpy initialised with the params file ``config`` and the five nodes built; rclpy
     is shut down on exit. ``sim_overrides`` ({name: value}) go to sim_node's constructor,
-    so they win over every params-file entry. Entries of ``config`` that no node uses are
-    warnings on stderr (prefixed ``prog``), or with ``strict`` a ValueError."""
+    so they win over every params-file entry. Entries of ``config`` that a node ignores are
+    warnings on stderr prefixed with the node's name, or with ``strict`` NodeRefused, as
+    each node run as its own process says them; sections that name no node (unless
+    ``sections`` is False: the caller checked them) are said once, prefixed ``prog``."""
     with initialised(config):
         nodes = build_all([Parameter(k, value=v) for k, v in (sim_overrides or {}).items()])
-        report_params_file_problems(prog, [str(config)], nodes, strict)
+        if sections:
+            report_params_file_problems(prog, [str(config)], [], strict)
+        for node in nodes:
+            try:
+                report_params_file_problems(node.get_name(), [str(config)], [node], strict,
+                                            sections=False)
+            except ValueError as error:
+                raise NodeRefused(node.get_name(), error) from None
         yield nodes

@@ -5,6 +5,7 @@ import contextlib
 import io
 import math
 import os
+import pathlib
 import signal
 import subprocess
 import sys
@@ -148,6 +149,80 @@ def test_composed_graph_refuses_a_parameter_out_of_range_in_one_line(tmp_path):
     config.write_text('ppf_controller:\n  ros__parameters:\n    gain: 1.5\n')
     run = shearpiezo('graph', 'up', '--composed', '--config', str(config))
     assert_one_line_refusal(run, 'ppf_controller', "'gain'", '1.5', '[0.0, 1.0]')
+
+
+# -- five processes and composed: the same exit status and lines ---------------------------
+MODES = {'five processes': (), 'composed': ('--composed',)}
+
+
+def not_logs(stderr):
+    """The lines of stderr that are not the nodes' ROS log."""
+    return [line for line in stderr.splitlines() if line and not line.startswith('[')]
+
+
+def test_a_bad_value_is_one_line_and_status_2_in_both_modes(tmp_path):
+    """Found by a new user: five processes said it in two lines and exited 1."""
+    config = tmp_path / 'f.yaml'
+    config.write_text('ppf_controller:\n  ros__parameters:\n    gain: 1.5\n')
+    runs = {mode: shearpiezo('graph', 'up', *flags, '--config', str(config))
+            for mode, flags in MODES.items()}
+    for run in runs.values():
+        assert_one_line_refusal(run, 'ppf_controller', "'gain'", '1.5', '[0.0, 1.0]')
+    assert len({run.stderr for run in runs.values()}) == 1, runs
+
+
+def caught(pid, *signums):
+    """The process ``pid`` has handlers for ``signums`` (it is past its imports)."""
+    try:
+        status = pathlib.Path(f'/proc/{pid}/status').read_text()
+    except OSError:
+        return False
+    mask = int(next(line.split()[1] for line in status.splitlines()
+                    if line.startswith('SigCgt:')), 16)
+    return all(mask & (1 << (signum - 1)) for signum in signums)
+
+
+def children(pid):
+    try:
+        return pathlib.Path(f'/proc/{pid}/task/{pid}/children').read_text().split()
+    except OSError:
+        return []
+
+
+@pytest.mark.parametrize('mode', list(MODES))
+def test_interrupting_start_up_is_one_line_and_status_130_in_both_modes(mode):
+    """Found by a new user: five processes ended 0 without a word, composed 130."""
+    proc = subprocess.Popen([SHEARPIEZO, 'graph', 'up', *MODES[mode]], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    # graph up's own handlers are in place and its nodes started (five processes): from
+    # then on it is starting (discovery alone waits 3 s before a node is released)
+    nodes = 0 if mode == 'composed' else 5
+    wait_until(lambda: caught(proc.pid, signal.SIGTERM, signal.SIGHUP)
+               and len(children(proc.pid)) == nodes, 60, interval=0.005,
+               what='graph up past its imports, its nodes started')
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert (proc.returncode, not_logs(err)) == (130, ['shearpiezo graph: interrupted']), err
+
+
+def test_no_strict_warns_once_in_both_modes(tmp_path):
+    config = yaml.safe_load(paths.config_path('sim_rig.yaml').read_text())
+    config['ppf_controler'] = {'ros__parameters': {'gain': 0.5}}
+    config['ppf_controller']['ros__parameters']['gian'] = 0.5
+    path = tmp_path / 'f.yaml'
+    path.write_text(yaml.safe_dump(config))
+    warnings = {}
+    for mode, flags in MODES.items():
+        run = shearpiezo('graph', 'up', *flags, '--no-strict', '--duration', '0.05',
+                         '--config', str(path), timeout=300)
+        assert run.returncode == 0, run.stderr
+        warnings[mode] = sorted(not_logs(run.stderr))
+    assert warnings['five processes'] == warnings['composed']
+    assert len(warnings['composed']) == 2, warnings
+    assert warnings['composed'][0].startswith('ppf_controller: warning: ') and \
+        "has no parameter 'gian'" in warnings['composed'][0]
+    assert warnings['composed'][1].startswith('shearpiezo graph: warning: ') and \
+        "section 'ppf_controler'" in warnings['composed'][1]
 
 
 # -- discovery stays on this machine -------------------------------------------------------
