@@ -103,11 +103,11 @@ def test_graph_up_refuses_a_misspelt_parameter_and_stops_every_node(tmp_path):
     run = subprocess.run([SHEARPIEZO, 'graph', 'up', '--config', config], capture_output=True,
                          text=True, timeout=START_TIMEOUT_S)
     print(f'graph up refused a misspelt parameter in {time.monotonic() - started:.1f} s')
-    assert run.returncode == 1
+    assert run.returncode == 2  # as the composed graph and the node alone
     assert 'Traceback' not in run.stderr, run.stderr
     lines = run.stderr.strip().splitlines()
-    assert any(line.startswith('ppf_controller: error:') and "'gian'" in line for line in lines)
-    assert len(lines) == 2, run.stderr  # the node's reason, then graph up's
+    assert len(lines) == 1, run.stderr  # the node's reason only
+    assert lines[0].startswith('ppf_controller: error:') and "'gian'" in lines[0]
     wait_until(lambda: not any(config in cmdline for cmdline in _cmdlines()), 5.0,
                what='no node of the refused graph left')
 

@@ -156,7 +156,7 @@ def test_a_busy_composed_lockstep_graph_stops_on_a_stop_signal(tool, clock, sig)
 
 
 def test_demo_stops_on_ctrl_c_with_one_line(tool, clock):
-    run = tool('demo', '--duration', '3600')
+    run = tool('demo', '--duration', '600')  # the longest it takes
     wait_stepping(clock, run)
     took = run.stop_time(signal.SIGINT)
     print(f'demo, SIGINT: gone in {took} s')

@@ -73,3 +73,11 @@ def test_every_setting_of_every_experiment_is_documented(experiment):
 def test_an_undocumented_setting_is_refused_by_name():
     with pytest.raises(ValueError, match="undocumented setting 'amplitude'"):
         summary.make('identify', {'amplitude': 190.0}, {})
+
+
+def test_the_demos_plan_is_documented_settings():
+    import dataclasses
+
+    from shearpiezo_ros.experiments import demo
+    plan = dataclasses.asdict(demo.Plan())
+    assert summary.make('demo', plan, {})['settings'] == plan
