@@ -21,6 +21,9 @@ STARTED_FD_ENV = 'SHEARPIEZO_STARTED_FD'  # the pipe on which a node says "start
 _PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
 
+_raised = []  # the stops that raised Stopped since the last install()
+
+
 class Stopped(BaseException):
     """A stop signal arrived during start-up (a BaseException, like KeyboardInterrupt, so
     that ``except Exception`` in library code does not swallow it)."""
@@ -28,6 +31,7 @@ class Stopped(BaseException):
     def __init__(self, signum):
         super().__init__(signal.Signals(signum).name)
         self.signum = signum
+        _raised.append(signum)  # the process is on its way out: see _raise_stopped
 
     @property
     def exit_code(self):
@@ -36,12 +40,16 @@ class Stopped(BaseException):
 
 
 def _raise_stopped(signum, _frame):
-    raise Stopped(signum)
+    # Once: a second stop (graph up closes the go pipe, then the kernel sends the
+    # parent-death SIGTERM) must not raise again inside the handler of the first.
+    if not _raised:
+        raise Stopped(signum)
 
 
 def install(handler=_raise_stopped):
-    """Let every stop signal call ``handler(signum, frame)`` (default: raise Stopped);
+    """Let every stop signal call ``handler(signum, frame)`` (default: raise Stopped, once);
     returns the previous handlers for :func:`restore`."""
+    _raised.clear()
     return {sig: signal.signal(sig, handler) for sig in STOP_SIGNALS}
 
 

@@ -10,12 +10,17 @@ complete one once its loop is up. A named node without that service counts as re
 its subscriptions are discovered.
 """
 import json
+import time
 
 from rclpy.node import NodeNameNonExistentError
 
 from shearpiezo_ros import topics
 
 MATCHED = topics.RECORDER_MATCHED
+# A recorder may answer before it has discovered the asker's reply reader ("failed to send
+# response"), and that answer is lost: ask again after this long [s] (the question is
+# idempotent).
+RESEND_S = 1.0
 
 
 class NamedSubscribers:
@@ -27,7 +32,7 @@ class NamedSubscribers:
         self.clients = {n: node.create_client(MATCHED.type, f'/{n}{self.suffix}')
                         for n in names}
         self.counts = {}  # name -> {topic: matched publishers}, from the latest answer
-        self.asking = set()
+        self.asking = {}  # name -> (pending future, steady time it was asked)
 
     def ready(self):
         return all([self._ready(name) for name in self.clients])  # asks each of them
@@ -43,14 +48,18 @@ class NamedSubscribers:
         return self._subscribing_without_service(name)
 
     def _ask(self, name):
-        if name in self.asking:
-            return
-        self.asking.add(name)
+        pending, asked_at = self.asking.get(name, (None, None))
+        if pending is not None:
+            if time.monotonic() - asked_at < RESEND_S:
+                return
+            self.clients[name].remove_pending_request(pending)  # its answer was lost
         future = self.clients[name].call_async(MATCHED.type.Request())
+        self.asking[name] = (future, time.monotonic())
         future.add_done_callback(lambda f: self._answered(name, f))
 
     def _answered(self, name, future):
-        self.asking.discard(name)
+        if self.asking.get(name, (None,))[0] is future:
+            del self.asking[name]
         try:
             self.counts[name] = json.loads(future.result().message)
         except (ValueError, AttributeError, TypeError):  # not a recorder's answer

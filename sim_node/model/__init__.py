@@ -4,7 +4,6 @@ Modules: ``config`` (YAML), ``layout`` (core segments), ``fe`` (elements and ass
 ``analysis`` (modes, shear strain, FRF), ``emcc`` (coupling), ``reduce`` (modal reduction),
 ``model_file`` (the .npz), ``calibrate``, ``report`` (JSON-ready results), ``plots``.
 """
-from . import config, report
 
 
 def headline(config_path):
@@ -21,4 +20,7 @@ def headline(config_path):
         charge-amplifier gain -1/C_f), 'mode1_share_of_h0', 'source' (file name); plain
         Python floats and lists.
     """
+    # Here, not at the top: sim_node imports sim_node.model.damping on every start, and
+    # the FE stack (report -> emcc -> scipy.optimize) would add about half a second to it.
+    from . import config, report
     return report.to_json(report.headline(config.load(config_path)))
