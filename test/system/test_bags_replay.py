@@ -113,19 +113,25 @@ def test_bag_play_of_a_missing_bag_is_one_line_and_a_non_zero_exit(processes, tm
     assert player.returncode != 0 and len(lines) == 1 and 'nothing' in lines[0], lines
 
 
-def test_bag_play_loop_plays_the_bag_again_and_again_until_stopped(processes, tmp_path):
+def test_bag_play_loop_plays_the_bag_again_and_again_until_stopped(processes, tmp_path,
+                                                                  probe_node):
     """`bag play --rate 4 --loop`: pass after pass of the same messages, each a quarter of
     the bag's 1.5 s, until Ctrl-C."""
+    original = open_bag(SHIPPED).scalars('/sensor/voltage')
+    heard = []  # what the player sent, as the probe hears it: three passes, then stop
+    sub = probe_node.create_subscription(topics.SENSOR_VOLTAGE.type, topics.SENSOR_VOLTAGE.name,
+                                         lambda _: heard.append(1), topics.SENSOR_VOLTAGE.qos)
     recorder = processes.start('bag_recorder', '--ros-args', '-p', f'output:={tmp_path / "re"}',
                                '-p', 'topics:=/sensor/voltage')
     player = processes.start('shearpiezo', 'bag', 'play', str(SHIPPED), '--rate', '4',
                              '--loop', '--topics', '/sensor/voltage', '--wait-for',
                              'bag_recorder')
-    time.sleep(6.0)  # each pass: the start delay (1 s) and 0.375 s of playing
+    wait_until(lambda: len(heard) >= 3 * len(original.stamp_ns) or player.poll() is not None,
+               60, what='three passes played')
+    probe_node.destroy_subscription(sub)
     assert player.poll() is None, processes.log(player)  # looping, not finished
     assert processes.stop(player) == 0, processes.log(player)
     processes.stop(recorder)
-    original = open_bag(SHIPPED).scalars('/sensor/voltage')
     replayed = open_bag(tmp_path / 're').scalars('/sensor/voltage')
     seen = {}
     for stamp, value in zip(replayed.stamp_ns.tolist(), replayed.value.tolist()):
