@@ -18,22 +18,38 @@ CONTROLLER_NODE = '/ppf_controller'
 @dataclasses.dataclass(frozen=True)
 class Replay:
     """Per sensor sample: ``stamp_ns``, ``v_s`` [V], ``recorded`` and ``replayed``
-    commands [V] (``recorded`` is NaN where the bag has no command for the sample)."""
+    commands [V], and ``has_command``: whether the bag holds a recorded command for it
+    (``recorded`` is NaN where it does not). Only samples with both commands are compared.
+    """
 
     stamp_ns: np.ndarray
     v_s: np.ndarray
     recorded: np.ndarray
     replayed: np.ndarray
+    has_command: np.ndarray
 
     def first_difference(self):
-        """None if every command is bit-identical, else (index, time from the first
-        sample [s], recorded [V], replayed [V]) of the first that is not."""
-        differs = self.recorded.view(np.int64) != self.replayed.view(np.int64)
+        """None if every recorded command is bit-identical to its replayed one, else
+        (index, time from the first sample [s], recorded [V], replayed [V]) of the first
+        that is not."""
+        differs = self.has_command & (self.recorded.view(np.int64)
+                                      != self.replayed.view(np.int64))
         if not differs.any():
             return None
         k = int(np.argmax(differs))
-        t_s = (int(self.stamp_ns[k]) - int(self.stamp_ns[0])) * 1e-9
-        return k, t_s, float(self.recorded[k]), float(self.replayed[k])
+        return k, self.time_s(k), float(self.recorded[k]), float(self.replayed[k])
+
+    def time_s(self, k):
+        """Time of sample ``k`` from the first sample [s]."""
+        return (int(self.stamp_ns[k]) - int(self.stamp_ns[0])) * 1e-9
+
+    def without_command(self):
+        """(how many of the last samples have no recorded command: the bag ends between a
+        sample's V_s and its command, as a killed or cut recording may; the indices of the
+        samples before those that have none: commands the bag lost). Neither is compared."""
+        present = np.flatnonzero(self.has_command)
+        complete = int(present[-1]) + 1 if len(present) else 0
+        return len(self.v_s) - complete, np.flatnonzero(~self.has_command[:complete]).tolist()
 
 
 def replay_bag(bag, node=CONTROLLER_NODE):
@@ -65,15 +81,18 @@ def replay_bag(bag, node=CONTROLLER_NODE):
         if change is not None:
             values = {**values, **change.values}
             model.apply(values)
-    return Replay(sensor.stamp_ns, sensor.value, _aligned(command, sensor.stamp_ns), replayed)
+    recorded, has_command = _aligned(command, sensor.stamp_ns)
+    return Replay(sensor.stamp_ns, sensor.value, recorded, replayed, has_command)
 
 
 def _aligned(series, stamps_ns):
-    """``series.value`` at each of ``stamps_ns`` (NaN where it has no sample)."""
+    """(``series.value`` at each of ``stamps_ns``, NaN where it has no sample; whether it
+    has one)."""
     out = np.full(len(stamps_ns), np.nan)
+    hit = np.zeros(len(stamps_ns), dtype=bool)
     if len(series.stamp_ns):
         order = np.argsort(series.stamp_ns, kind='stable')
         at = np.clip(np.searchsorted(series.stamp_ns[order], stamps_ns), 0, len(order) - 1)
         hit = series.stamp_ns[order][at] == stamps_ns
         out[hit] = series.value[order][at[hit]]
-    return out
+    return out, hit

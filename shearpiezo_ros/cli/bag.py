@@ -119,15 +119,33 @@ def run_plot(args):
 
 
 def run_replay(args):
-    from shearpiezo_ros.bag import reader, replay
+    from shearpiezo_ros.bag import ACTUATOR_COMMAND, BagError, reader, replay
     bag = reader.open_bag(args.bag)
     result = replay.replay_bag(bag)
+    if not result.has_command.any():
+        raise BagError(f'{bag.path}: no sample has a recorded command on {ACTUATOR_COMMAND}: '
+                       'nothing to compare')
     difference = result.first_difference()
     if bag.damage:
         print(f'note: {bag.damage}')
     if difference is None:
-        print(f'{len(result.v_s)} samples: every replayed command is bit-identical')
-        return 0
-    k, t_s, recorded, replayed = difference
-    print(f'sample {k} (t = {t_s:.6f} s): recorded {recorded!r} V, replayed {replayed!r} V')
-    return 1
+        print(f'{int(result.has_command.sum())} samples: every replayed command is '
+              'bit-identical')
+    else:
+        k, t_s, recorded, replayed = difference
+        print(f'sample {k} (t = {t_s:.6f} s): recorded {recorded!r} V, replayed {replayed!r} V')
+    _say_uncompared(result)
+    return 0 if difference is None else 1
+
+
+def _say_uncompared(result):
+    """The samples a replay could not compare, and why."""
+    at_end, inside = result.without_command()
+    if at_end:
+        first = len(result.v_s) - at_end
+        which = f'sample {first}' if at_end == 1 else f'samples {first} to {first + at_end - 1}'
+        print(f'{which} (t = {result.time_s(first):.6f} s): no recorded command, the bag ends '
+              'mid-sample: left out')
+    if inside:
+        print(f'{len(inside)} samples inside the bag have no recorded command (the first: '
+              f'sample {inside[0]}, t = {result.time_s(inside[0]):.6f} s): not compared')

@@ -35,7 +35,8 @@ def simulate(n, changes, seed=0):
     return v_s, np.array(commands)
 
 
-def write_bag(path, v_s, commands, changes, storage='mcap', version=9):
+def write_bag(path, v_s, commands, changes, storage='mcap', version=9, lost=()):
+    """A bag of the run; ``lost``: samples whose command the bag does not hold."""
     with BagWriter(path, storage, version) as writer:
         clock = writer.add_topic(SAMPLE_CLOCK, 'rosgraph_msgs/msg/Clock', [CONTROL_QOS])
         sensor = writer.add_topic(SENSOR_VOLTAGE, 'geometry_msgs/msg/Vector3Stamped',
@@ -50,7 +51,8 @@ def write_bag(path, v_s, commands, changes, storage='mcap', version=9):
                 writer.write(log, stamp, parameter_event(stamp, changes[k], False))
             writer.write(clock, stamp, cdr.pack_clock(stamp))
             writer.write(sensor, stamp, cdr.pack_scalar(stamp, float(v)))
-            writer.write(command, stamp, cdr.pack_scalar(stamp, float(c)))
+            if k not in lost:
+                writer.write(command, stamp, cdr.pack_scalar(stamp, float(c)))
     return path
 
 

@@ -37,3 +37,22 @@ def test_a_change_recorded_one_sample_late_is_caught(tmp_path):
     bag = write_bag(tmp_path / 'run', v_s, commands, {401: {'gain': 0.7}})
     difference = replay_bag(open_bag(bag)).first_difference()
     assert difference is not None and difference[0] == 400
+
+
+def test_a_bag_that_ends_mid_sample_leaves_its_last_sample_out_and_says_so(tmp_path):
+    """A recorder killed, or cut by --duration, between a sample's V_s and its command."""
+    v_s, commands = simulate(1000, CHANGES)
+    replay = replay_bag(open_bag(write_bag(tmp_path / 'run', v_s, commands, CHANGES,
+                                           lost=(999,))))
+    assert replay.first_difference() is None
+    assert replay.without_command() == (1, [])
+
+
+def test_only_samples_with_a_recorded_and_a_replayed_command_are_compared(tmp_path):
+    v_s, commands = simulate(1000, {})
+    recorded = commands.copy()
+    recorded[600] += 1e-9
+    replay = replay_bag(open_bag(write_bag(tmp_path / 'run', v_s, recorded, {},
+                                           lost=(321, 400, 998, 999))))
+    assert replay.without_command() == (2, [321, 400])
+    assert replay.first_difference()[0] == 600  # a real mismatch is still the first one
