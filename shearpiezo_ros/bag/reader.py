@@ -173,26 +173,38 @@ def _scalar_rows(rows):
     return Scalars(stamps, rows['x'].copy(), rows['y'].copy())
 
 
+# metadata.yaml versions this reader takes: rosbags reads up to 9 (Jazzy and Kilted write 9).
+READ_VERSIONS = range(1, 10)
+
+
 def open_bag(path):
-    """Open the bag at ``path`` (a bag directory, or an .mcap/.db3 file).
+    """Open the bag at ``path`` (a bag directory, or an .mcap/.db3 file, read with the
+    metadata.yaml beside it when that names the file).
 
     Raises
     ------
     FileNotFoundError
         If ``path`` does not exist.
     BagError
-        If it is not a bag or cannot be read at all; a damaged MCAP file opens with
-        what is whole and ``damage`` saying what is not.
+        If it is not a bag, its metadata.yaml is of a version this reader does not read, or
+        it cannot be read at all; a damaged MCAP file opens with what is whole and
+        ``damage`` saying what is not.
     """
     path = pathlib.Path(path)
     if not path.exists():
         raise FileNotFoundError(f'{path}: no such file or directory')
     storage_file = _storage_file(path)
     storage = 'mcap' if storage_file.suffix == '.mcap' else 'sqlite3'
-    version = _metadata_version(path)
+    directory = path if path.is_dir() else path.parent
+    described = _metadata(directory)
+    if described is not None and storage_file.name not in described[1]:
+        return _open_scanned(path, storage_file, None, no_metadata=(
+            f'no metadata.yaml names it ({directory / "metadata.yaml"} describes '
+            f'{", ".join(described[1]) or "no file"})'))
+    version = None if described is None else described[0]
     if version is not None:
         try:
-            return _open_whole(path, storage, version)
+            return _open_whole(directory, storage, version)
         except _READ_ERRORS as error:
             if storage != 'mcap':
                 raise BagError(f'{path}: damaged {storage} bag: {error}') from None
@@ -212,15 +224,23 @@ def _storage_file(path):
     return files[0]
 
 
-def _metadata_version(path):
-    meta = path / 'metadata.yaml' if path.is_dir() else None
-    if meta is None or not meta.is_file():
+def _metadata(directory):
+    """(version, names of the storage files) from ``directory``/metadata.yaml; None if
+    there is none. BagError if it is not a rosbag2 metadata file, or of a version this
+    reader does not read."""
+    meta = directory / 'metadata.yaml'
+    if not meta.is_file():
         return None
     try:
         info = yaml.safe_load(meta.read_text())['rosbag2_bagfile_information']
-        return int(info['version'])
+        version = int(info['version'])
+        files = [pathlib.PurePath(name).name for name in info.get('relative_file_paths', [])]
     except (yaml.YAMLError, TypeError, KeyError, ValueError) as error:
         raise BagError(f'{meta}: not a rosbag2 metadata file ({error})') from None
+    if version not in READ_VERSIONS:
+        raise BagError(f'{meta}: metadata version {version}: this reader reads versions '
+                       f'{READ_VERSIONS[0]} to {READ_VERSIONS[-1]}')
+    return version, files
 
 
 def _open_whole(path, storage, version):
@@ -234,7 +254,9 @@ def _open_whole(path, storage, version):
     return Bag(path, storage, version, topics)
 
 
-def _open_scanned(path, storage_file, version):
+def _open_scanned(path, storage_file, version, no_metadata=None):
+    """The whole chunks of an MCAP file; ``no_metadata``: why no metadata.yaml describes it
+    (default: the recorder did not close the bag)."""
     if storage_file.suffix != '.mcap':
         raise _unclosed_sqlite(path, storage_file)
     try:
@@ -250,7 +272,7 @@ def _open_scanned(path, storage_file, version):
         topics[topic] = TopicInfo(topic, msgtype, len(rows))
     damage = None if found.complete else found.damage
     if damage is None and version is None:
-        damage = 'no metadata.yaml (the recorder did not close the bag)'
+        damage = no_metadata or 'no metadata.yaml (the recorder did not close the bag)'
     return Bag(path, 'mcap', version, topics, damage=damage, raw=raw)
 
 

@@ -114,3 +114,39 @@ def test_record_refuses_an_existing_bag_and_leaves_it_whole(recorded_bag):
     result = run('record', '-o', recorded_bag)
     assert_one_line_error(result, str(recorded_bag), 'exists')
     assert {p.name: p.stat().st_size for p in recorded_bag.iterdir()} == before
+
+
+def test_replay_leaves_an_incomplete_last_sample_out_and_says_so(tmp_path):
+    """Not "recorded nan V": the bag holds no NaN, it ends between V_s and the command."""
+    v_s, commands = simulate(1000, {})
+    result = run('replay', write_bag(tmp_path / 'cut', v_s, commands, {}, lost=(999,)))
+    assert result.returncode == 0 and 'nan' not in result.stdout, result.stdout
+    assert result.stdout.splitlines() == [
+        '999 samples: every replayed command is bit-identical',
+        'sample 999 (t = 0.499500 s): no recorded command, the bag ends mid-sample: left out']
+    result = run('replay', write_bag(tmp_path / 'lost', v_s, commands, {}, lost=(321, 400)))
+    assert result.returncode == 0, result.stdout
+    assert '2 samples inside the bag have no recorded command (the first: sample 321, ' \
+        't = 0.160500 s): not compared' in result.stdout
+    commands[500] += 1e-9
+    result = run('replay', write_bag(tmp_path / 'bad', v_s, commands, {}, lost=(999,)))
+    assert result.returncode == 1 and result.stdout.startswith('sample 500 (t = 0.250000 s)')
+
+
+def test_a_metadata_version_newer_than_the_reader_knows_is_one_line(recorded_bag):
+    meta = recorded_bag / 'metadata.yaml'
+    meta.write_text(meta.read_text().replace('version: 9', 'version: 99', 1))
+    for verb in (('info',), ('replay',)):
+        result = run(*verb, recorded_bag)
+        assert result.returncode == 2 and result.stdout == ''
+        assert_one_line_error(result, str(meta), 'version 99', 'versions 1 to 9')
+
+
+@pytest.mark.parametrize('storage, suffix', [('mcap', '.mcap'), ('sqlite3', '.db3')])
+def test_info_of_a_storage_file_reads_the_metadata_beside_it(tmp_path, storage, suffix):
+    v_s, commands = simulate(200, {})
+    path = write_bag(tmp_path / 'run', v_s, commands, {}, storage=storage)
+    result = run('info', path / f'run{suffix}')
+    assert result.returncode == 0, result.stderr
+    assert f'storage:  {storage}, metadata version 9' in result.stdout
+    assert 'metadata.yaml' not in result.stdout and 'damage' not in result.stdout

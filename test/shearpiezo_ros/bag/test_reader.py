@@ -4,6 +4,8 @@ import sys
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from synthetic_bags import simulate, write_bag
 
 from shearpiezo_ros import cdr
@@ -165,3 +167,39 @@ def test_an_empty_mcap_file_says_that_nothing_was_written(tmp_path):
     with pytest.raises(BagError, match='run.mcap: empty .a recorder stopped before it wrote '
                        'its first chunk.'):
         open_bag(tmp_path / 'run')
+
+
+@settings(max_examples=30, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(version=st.one_of(st.integers(max_value=0), st.integers(min_value=10, max_value=10**30)))
+def test_a_metadata_version_the_reader_does_not_read_is_refused_naming_those_it_reads(
+        recorded_bag, version):
+    meta = recorded_bag / 'metadata.yaml'
+    text = meta.read_text()
+    meta.write_text(text.replace('version: 9', f'version: {version}', 1))
+    try:
+        with pytest.raises(BagError) as error:
+            open_bag(recorded_bag)
+    finally:
+        meta.write_text(text)
+    assert str(error.value) == (f'{meta}: metadata version {version}: this reader reads '
+                                'versions 1 to 9')
+
+
+@pytest.mark.parametrize('storage, suffix', [('mcap', '.mcap'), ('sqlite3', '.db3')])
+def test_a_storage_file_opens_with_the_metadata_beside_it(tmp_path, storage, suffix):
+    v_s, commands = simulate(200, {})
+    path = write_bag(tmp_path / 'run', v_s, commands, {}, storage=storage)
+    bag = open_bag(path / f'run{suffix}')
+    assert (bag.damage, bag.version, bag.storage) == (None, 9, storage)
+    assert np.array_equal(bag.scalars(SENSOR_VOLTAGE).value, v_s)
+
+
+def test_a_storage_file_beside_the_metadata_of_another_says_so(tmp_path):
+    v_s, commands = simulate(200, {})
+    path = write_bag(tmp_path / 'run', v_s, commands, {})
+    (path / 'run.mcap').rename(path / 'other.mcap')
+    bag = open_bag(path / 'other.mcap')
+    assert bag.version is None
+    assert bag.damage == f'no metadata.yaml names it ({path / "metadata.yaml"} describes ' \
+        'run.mcap)'
