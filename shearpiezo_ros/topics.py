@@ -78,7 +78,8 @@ PARAMETER_LOG = Topic('/rig/parameter_log', ParameterEvent, PARAMETER_LOG_QOS, '
 # A recorder's acknowledgement (not a topic of the run: bags do not hold it).
 RECORDER_PROGRESS = Topic('/bag_recorder/progress', Clock, CONTROL_QOS, 's',
                           'the latest sample stamp a bag recorder has written, every few '
-                          'samples: lockstep sim_node keeps at most a few dozen samples ahead')
+                          'samples: lockstep sim_node keeps at most a few dozen samples ahead; '
+                          'the largest Clock when the recorder closes (wait no more)')
 # ROS's own topics that a bag of a run holds too (every node publishes them).
 PARAMETER_EVENTS = Topic('/parameter_events', ParameterEvent, qos_profile_parameter_events, '-',
                          'rclpy parameter changes, stamped with the node clock')

@@ -23,7 +23,11 @@ def register(subparsers):
     record.add_argument('--metadata-version', type=int, choices=(8, 9), default=9,
                         help='9 for Jazzy and Kilted (default), 8 for Humble')
     record.add_argument('--duration', type=float, default=0.0,
-                        help='seconds of bag (sample) time, then close; 0 = until Ctrl-C')
+                        help='seconds of sample time, then close; 0 = until the graph ends '
+                        'or Ctrl-C')
+    record.add_argument('--no-sample-timeout', type=float, default=10.0, metavar='S',
+                        help='close once no sample came for S seconds, after the first '
+                        '(default 10; 0 = never)')
     record.add_argument('--overwrite', action='store_true', help='replace an existing bag')
     record.add_argument('topics', nargs='*', help='topics (default: every topic of the '
                         'graph, /parameter_events and /rosout)')
@@ -69,6 +73,7 @@ def run_record(args):
     from shearpiezo_ros.nodes import bag_recorder
     overrides = {'output': args.output, 'storage': args.storage,
                  'metadata_version': args.metadata_version, 'duration_s': args.duration,
+                 'no_sample_timeout_s': args.no_sample_timeout,
                  'topics': ','.join(args.topics), 'overwrite': args.overwrite}
     return _run_node(bag_recorder, 'bag_recorder', 'record', overrides)
 

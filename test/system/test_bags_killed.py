@@ -62,6 +62,10 @@ def test_info_and_export_read_the_whole_chunks_of_a_killed_mcap_recording(
             ends.append(t_s[-1])
     last_s = float(summary['damage'].split('log time ')[1].split(' s')[0])
     assert abs(last_s - max(ends)) < 0.01  # the damage names where the data stops
+    # the cut may fall between a sample's V_s and its command: left out, not a mismatch
+    replay = shearpiezo('bag', 'replay', path)
+    assert replay.returncode == 0 and 'nan' not in replay.stdout, replay.stdout
+    assert 'samples: every replayed command is bit-identical' in replay.stdout, replay.stdout
 
 
 def test_info_and_export_say_that_a_killed_sqlite3_recording_holds_no_message(
