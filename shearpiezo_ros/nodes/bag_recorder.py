@@ -86,8 +86,7 @@ class BagRecorder(RigNode):
         write, written, name = self.writer.write, self.written_ns, topic.name
         if name in SAMPLE_TOPICS:
             def receive(data):
-                sec, nanosec = _STAMP.unpack_from(data, 4)
-                t = sec * 1_000_000_000 + nanosec
+                t = _stamp_ns(data)
                 self.received += 1
                 if t >= self.end_ns:
                     self._past_end(name if paced else None)
