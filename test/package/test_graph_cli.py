@@ -167,7 +167,7 @@ def test_a_bad_value_is_one_line_and_status_2_in_both_modes(tmp_path):
     runs = {mode: shearpiezo('graph', 'up', *flags, '--config', str(config))
             for mode, flags in MODES.items()}
     for run in runs.values():
-        assert_one_line_refusal(run, 'ppf_controller', "'gain'", '1.5', '[0.0, 1.0]')
+        assert_one_line_refusal(run, 'ppf_controller', "'gain'", '1.5', '[0.0, 1.0)')
     assert len({run.stderr for run in runs.values()}) == 1, runs
 
 

@@ -44,14 +44,19 @@ def record_run(processes, probe, output, duration_s, during=None, recorder_args=
         processes.stop(proc)
     return code, processes.log(recorder)
 
+def wait_for_run_time(probe, t_ns):
+    """Wait until the run's /clock reaches ``t_ns``: into the run, however late it started."""
+    clock = []
+    sub = probe.create_subscription(topics.CLOCK.type, topics.CLOCK.name,
+                                    lambda m: clock.append(topics.time_ns(m.clock)),
+                                    topics.CLOCK.qos)
+    wait_until(lambda: clock and clock[-1] >= t_ns, 120, what=f'{t_ns * 1e-9} s of the run')
+    probe.destroy_subscription(sub)
+
+
 def change_gain_mid_run(probe):
     def during(procs):
-        clock = []  # the run's /clock: the change goes in once it is 0.5 s into the run
-        sub = probe.create_subscription(topics.CLOCK.type, topics.CLOCK.name,
-                                        lambda m: clock.append(topics.time_ns(m.clock)),
-                                        topics.CLOCK.qos)
-        wait_until(lambda: clock and clock[-1] >= 500_000_000, 120, what='0.5 s of the run')
-        probe.destroy_subscription(sub)
+        wait_for_run_time(probe, 500_000_000)  # the change goes in 0.5 s into the run
         for attempt in range(3):  # a request sent before its reply path matched is lost
             try:
                 with ParameterClient('ppf_controller', node=probe, timeout_s=10.0) as client:
@@ -125,8 +130,13 @@ def graph_up(processes, tmp_path, duration_s, *options):
     """`shearpiezo graph up --lockstep` (or ``options``: '--composed', '--realtime') with
     sim_node waiting for the recorder, as the README shows a recorded run."""
     config = yaml.safe_load(paths.config_path('sim_rig.yaml').read_text())
-    config['sim_node']['ros__parameters'].update(
-        {k: v for k, v in SINE.items() if k != 'lockstep'})
+    for name, value in SINE.items():
+        if name != 'lockstep':  # into the file's nesting: a dotted key beside it is a repeat
+            *groups, key = name.split('.')
+            section = config['sim_node']['ros__parameters']
+            for group in groups:
+                section = section.setdefault(group, {})
+            section[key] = value
     config_path = tmp_path / 'graph.yaml'
     config_path.write_text(yaml.safe_dump(config))
     mode = [] if '--realtime' in options else ['--lockstep']
@@ -143,10 +153,9 @@ def test_a_recorder_that_stalls_pauses_the_lockstep_run_and_misses_no_sample(
     acknowledgements instead."""
     recorder = start_recorder(processes, probe_node, tmp_path / 'run')
     graph = graph_up(processes, tmp_path, 3.0, *(['--composed'] if composed else []))
-    wait_until(lambda: probe_node.count_publishers(topics.CLOCK.name) > 0, 60)
-    time.sleep(SINE['start_delay_s'] + 0.5)  # into the run
+    wait_for_run_time(probe_node, 500_000_000)
     os.kill(recorder.pid, signal.SIGSTOP)
-    time.sleep(1.0)
+    time.sleep(1.0)  # the stall
     os.kill(recorder.pid, signal.SIGCONT)
     graph.wait(timeout=180)
     log = processes.log(graph)

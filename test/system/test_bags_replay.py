@@ -13,6 +13,31 @@ from shearpiezo_ros.bag.reader import open_bag
 SHIPPED = pathlib.Path(__file__).resolve().parents[1] / 'data' / 'ppf_gain_step'
 
 
+class Progress:
+    """What the recorder says it wrote (``/bag_recorder/progress``: the newest sample written
+    on every per-sample topic), heard from the start so that no acknowledgement is missed."""
+
+    def __init__(self, probe):
+        self.written_ns, self._probe = -1, probe
+        self._sub = probe.create_subscription(
+            topics.RECORDER_PROGRESS.type, topics.RECORDER_PROGRESS.name, self._heard,
+            topics.RECORDER_PROGRESS.qos)
+
+    def _heard(self, message):
+        self.written_ns = max(self.written_ns, topics.time_ns(message.clock))
+
+    def stop_when_written(self, processes, recorder, last_ns):
+        """Ctrl-C ``recorder`` once it wrote every sample up to ``last_ns``: a Ctrl-C ends
+        a recording at once, and a recorder lagging behind the player would lose the rest."""
+        wait_until(lambda: self.written_ns >= last_ns, 60, what='the recorder wrote the bag')
+        self._probe.destroy_subscription(self._sub)
+        processes.stop(recorder)
+
+
+def last_stamp_ns(*names):
+    return max(int(open_bag(SHIPPED).scalars(name).stamp_ns.max()) for name in names)
+
+
 def recorder_and_controller(processes, probe, output, names):
     """A recorder of topics ``names`` and a live ppf_controller, matched."""
     recorder = processes.start('bag_recorder', '--ros-args', '-p', f'output:={output}',
@@ -42,11 +67,12 @@ def test_a_live_controller_fed_the_bag_in_lockstep_sends_the_recorded_commands(
     lockstep rate) and compared with the bag's, sample by sample."""
     recorder = recorder_and_controller(processes, probe_node, tmp_path / 'live',
                                        [topics.ACTUATOR_COMMAND.name])
+    progress = Progress(probe_node)
     player = processes.start('bag_player', '--ros-args', '-p', f'bag:={SHIPPED}',
                              '-p', 'lockstep:=true', '-p', 'wait_for_subscribers:=bag_recorder')
     player.wait(timeout=120)
     assert player.returncode == 0, processes.log(player)
-    processes.stop(recorder)
+    progress.stop_when_written(processes, recorder, last_stamp_ns(ACTUATOR_COMMAND))
     assert_live_commands_are_the_recorded(tmp_path / 'live')
 
 
@@ -57,12 +83,14 @@ def test_bag_play_lockstep_sends_the_other_chosen_topics_along_with_each_sample(
     is republished, with its stamp and value."""
     recorder = recorder_and_controller(processes, probe_node, tmp_path / 'live',
                                        [topics.ACTUATOR_COMMAND.name, topics.TIP_LASER.name])
+    progress = Progress(probe_node)
     player = processes.start('shearpiezo', 'bag', 'play', str(SHIPPED), '--lockstep',
                              '--topics', topics.SENSOR_VOLTAGE.name, topics.TIP_LASER.name,
                              '--wait-for', 'bag_recorder')
     player.wait(timeout=120)
     assert player.returncode == 0, processes.log(player)
-    processes.stop(recorder)
+    progress.stop_when_written(processes, recorder,
+                               last_stamp_ns(ACTUATOR_COMMAND, topics.TIP_LASER.name))
     assert_live_commands_are_the_recorded(tmp_path / 'live')
     original = open_bag(SHIPPED).scalars(topics.TIP_LASER.name)
     replayed = open_bag(tmp_path / 'live').scalars(topics.TIP_LASER.name)
