@@ -30,6 +30,7 @@ import pytest  # noqa: E402
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))  # the harness package
 
 from harness import fastdds_shm  # noqa: E402
+from harness.order import FIRST_FILES  # noqa: E402
 from harness.processes import ProcessGroup  # noqa: E402
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
@@ -54,18 +55,6 @@ def pytest_sessionfinish(session):
 # Tiers: `make check` runs what needs no installed executable and no live graph.
 LIVE_DIRECTORIES = ('system', 'package', 'bench')
 LIVE_FIXTURES = {'processes', 'probe_node'}
-# `make test` hands whole files to its workers (--dist loadfile), longest first, so that
-# no worker is left alone with a long file at the end: these, slowest first as measured
-# (`make test PYTEST_ARGS=--durations=0`: the demo about 3 minutes), then the other live
-# files, then the fast tier's many short files, which fill the gaps.
-FIRST_FILES = ('system/test_demo.py', 'package/test_readme_commands.py', 'system/test_bags.py',
-               'system/test_experiments.py', 'system/test_param_cli.py',
-               'system/test_stopping.py', 'system/test_safety_live.py',
-               'system/test_bags_recording_ends.py', 'sim_node/model/test_cli_errors.py',
-               'system/test_closed_loop.py', 'system/test_bags_killed.py',
-               'system/test_bags_replay.py')
-
-
 def pytest_collection_modifyitems(config, items):
     for item in items:
         parts = item.path.relative_to(REPO / 'test').parts

@@ -33,6 +33,6 @@ def _alive(pid):
 
 def test_the_files_make_test_starts_first_exist(repo_root):
     """conftest.FIRST_FILES orders the parallel run: a renamed file would fall to the end."""
-    from conftest import FIRST_FILES
+    from harness.order import FIRST_FILES
     missing = [name for name in FIRST_FILES if not (repo_root / 'test' / name).is_file()]
     assert not missing, missing

@@ -78,6 +78,7 @@ BAG = 'test/data/ppf_gain_step'
 COMMANDS = {
     'make demo': Elsewhere('test/system/test_demo.py::make demo'),
     'make test': Elsewhere('.ci/run::make test'),
+    'make check': Elsewhere('.ci/run::make check'),
     'shearpiezo graph up': Background('shearpiezo graph up --duration -1', graph_ready),
     'shearpiezo param list /ppf_controller': WithGraph(
         'shearpiezo param list /no_such_node --timeout 1', expect_out=r'(?m)^  gain$'),
