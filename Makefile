@@ -9,7 +9,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 SOURCES := $(shell git ls-files -co --exclude-standard -- setup.py setup.cfg package.xml 'shearpiezo_ros/*' 'sim_node/*' 'config/*' 2>/dev/null)
 
 # Parallel test workers (pytest-xdist); each gets a ROS domain of its own (test/conftest.py).
-TEST_WORKERS ?= 3
+TEST_WORKERS ?= 2
 
 .PHONY: demo test check install lock bench clean
 

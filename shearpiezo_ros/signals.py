@@ -10,6 +10,7 @@
   ``graph up`` has made sure that no other graph runs on the domain (a byte on a pipe).
 * The simulated rig keeps DDS discovery on this machine unless the user chose otherwise.
 """
+import contextlib
 import ctypes
 import os
 import signal
@@ -56,6 +57,18 @@ def install(handler=_raise_stopped):
 def restore(previous):
     for sig, handler in previous.items():
         signal.signal(sig, handler)
+
+
+@contextlib.contextmanager
+def deferred():
+    """Hold the stop signals back (the kernel keeps them pending) for the block: a Ctrl-C
+    inside the import of a C extension (numpy's) surfaces as an ImportError traceback, not
+    as an interrupt. On leaving, a pending signal is delivered and raises as usual."""
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
 
 
 def keep_discovery_local(environ=os.environ):

@@ -12,7 +12,7 @@ import os
 import sys
 import time
 
-from shearpiezo_ros import paths
+from shearpiezo_ros import paths, signals
 from shearpiezo_ros.cli.experiment import MAX_DURATION_S, out_dir
 
 # Each half of a time-response run: a transient of this many time constants
@@ -153,7 +153,8 @@ def _print_plan(plan):
 
 def _run(plan, out):
     """Run the story; print its table and notes; returns the names written in ``out``."""
-    from shearpiezo_ros.experiments import demo, outputs, summary
+    with signals.deferred():  # a Ctrl-C now is an interrupt once numpy is in, not a traceback
+        from shearpiezo_ros.experiments import demo, outputs, summary
     stages = Stages()
     with outputs.staged(out) as staging:
         try:

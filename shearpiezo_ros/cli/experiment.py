@@ -12,6 +12,8 @@ import math
 import os
 import sys
 
+from shearpiezo_ros import signals
+
 MIN_SAMPLE_RATE_HZ, MAX_SAMPLE_RATE_HZ = 100.0, 20000.0
 MAX_DURATION_S = 600.0  # of simulated time per graph run (demo and time-response)
 
@@ -220,7 +222,8 @@ def run(args):
 
 
 def _run(args, out):
-    from shearpiezo_ros.experiments import drivers, outputs, summary
+    with signals.deferred():  # a Ctrl-C now is an interrupt once numpy is in, not a traceback
+        from shearpiezo_ros.experiments import drivers, outputs, summary
     bar = ProgressBar(args.name)
     settings = summary.settings(args.name, options(args))
     with outputs.staged(out) as staging:

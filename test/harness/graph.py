@@ -1,6 +1,7 @@
 """Start the rig graph as separate processes from the installed executables."""
 from harness.processes import wait_until
 from shearpiezo_ros import params_files, paths, topics
+from shearpiezo_ros.param_client import ParameterClient
 
 RIG_NODES = ('actuator_driver', 'ppf_controller', 'sensor_acquisition', 'tip_laser')
 
@@ -29,3 +30,10 @@ def start_graph(processes, probe, sim=None, rig=None, params_file=None):
                    what=f'a publisher of {topic.name}')
     procs['sim_node'] = processes.start('sim_node', *ros_args(params_file, 'sim_node', sim, logs))
     return procs
+
+
+def set_accepted(probe, node, name, text, timeout_s=10.0):
+    """Set ``name`` on the live ``node`` through the probe; assert the node accepted it (the
+    client asks again while an answer is lost to a reply path not yet matched)."""
+    with ParameterClient(node, node=probe, timeout_s=timeout_s) as client:
+        assert client.set(name, text) == (True, '')

@@ -14,10 +14,34 @@ def node():
         probe = rclpy.create_node('shearpiezo_test_probe', context=context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(probe)
-        thread = threading.Thread(target=executor.spin, daemon=True)
+        thread = threading.Thread(target=_spin, args=(executor, context), daemon=True)
         thread.start()
         _state.update(node=probe, context=context, executor=executor, thread=thread)
     return _state['node']
+
+
+def _spin(executor, context):
+    """Spin until shutdown. A test destroys its subscriptions from its own thread, and one
+    destroyed while the executor builds its wait set raises InvalidHandle there: seen under
+    load, it ended executor.spin() and left every later test of the session deaf."""
+    from rclpy.exceptions import InvalidHandle
+    from rclpy.executors import ExternalShutdownException, ShutdownException
+    while context.ok():
+        try:
+            executor.spin_once(timeout_sec=0.1)
+        except InvalidHandle:
+            continue
+        except (ShutdownException, ExternalShutdownException):
+            return
+        except RuntimeError:  # rclpy's RCLError: the context was shut down meanwhile
+            if context.ok():
+                raise
+            return
+
+
+def spinning():
+    """Whether the probe's executor thread is still alive."""
+    return _state['thread'].is_alive()
 
 
 def shutdown():

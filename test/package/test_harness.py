@@ -36,3 +36,21 @@ def test_the_files_make_test_starts_first_exist(repo_root):
     from harness.order import FIRST_FILES
     missing = [name for name in FIRST_FILES if not (repo_root / 'test' / name).is_file()]
     assert not missing, missing
+
+
+def test_the_probe_keeps_spinning_while_tests_destroy_their_subscriptions(probe_node):
+    """Seen under load: a subscription destroyed while the probe's executor built its wait
+    set raised InvalidHandle in the executor thread, and the probe was deaf from then on."""
+    from harness import probe
+    from shearpiezo_ros import topics
+    heard = []
+    publisher = probe_node.create_publisher(topics.CLOCK.type, topics.CLOCK.name,
+                                            topics.CLOCK.qos)
+    timer = probe_node.create_timer(0.0005, lambda: publisher.publish(topics.CLOCK.type()))
+    for _ in range(1000):  # the executor wakes for every message meanwhile
+        sub = probe_node.create_subscription(topics.CLOCK.type, topics.CLOCK.name,
+                                             heard.append, topics.CLOCK.qos)
+        probe_node.destroy_subscription(sub)
+    probe_node.destroy_timer(timer)
+    probe_node.destroy_publisher(publisher)
+    assert probe.spinning()

@@ -36,3 +36,14 @@ def test_install_arms_the_handler_again(installed):
     signals.install()
     with pytest.raises(signals.Stopped):
         os.kill(os.getpid(), signal.SIGINT)
+
+
+def test_a_stop_signal_held_back_by_deferred_raises_when_the_block_ends(installed):
+    """A Ctrl-C inside numpy's import gave an ImportError traceback: held back, it is
+    the interrupt it is, after the import."""
+    done = []
+    with pytest.raises(signals.Stopped):
+        with signals.deferred():
+            os.kill(os.getpid(), signal.SIGINT)
+            done.append('the block went on')
+    assert done == ['the block went on']

@@ -8,13 +8,12 @@ import time
 import pytest
 import yaml
 
-from harness.graph import start_graph
+from harness.graph import set_accepted, start_graph
 from harness.processes import wait_until
 from shearpiezo_ros import paths, topics
 from shearpiezo_ros.bag import parameters
 from shearpiezo_ros.bag.reader import open_bag
 from shearpiezo_ros.bag.testing import assert_replay_matches
-from shearpiezo_ros.param_client import ParameterClient
 
 PER_SAMPLE = (topics.SAMPLE_CLOCK, topics.SENSOR_CHARGE, topics.BASE_ACCELERATION,
               topics.TIP_DISPLACEMENT_TRUE, topics.SENSOR_VOLTAGE, topics.TIP_LASER,
@@ -57,14 +56,7 @@ def wait_for_run_time(probe, t_ns):
 def change_gain_mid_run(probe):
     def during(procs):
         wait_for_run_time(probe, 500_000_000)  # the change goes in 0.5 s into the run
-        for attempt in range(3):  # a request sent before its reply path matched is lost
-            try:
-                with ParameterClient('ppf_controller', node=probe, timeout_s=10.0) as client:
-                    assert client.set('gain', '0.5') == (True, '')
-                return
-            except TimeoutError:
-                if attempt == 2:
-                    raise
+        set_accepted(probe, 'ppf_controller', 'gain', '0.5')
     return during
 
 def test_bag_of_a_five_process_run_holds_every_sample_and_replays_bit_identical(

@@ -9,11 +9,10 @@ import time
 
 import pytest
 
-from harness.graph import start_graph
+from harness.graph import set_accepted, start_graph
 from harness.processes import wait_until
 from shearpiezo_ros import topics
 from shearpiezo_ros.bag.reader import open_bag
-from shearpiezo_ros.param_client import ParameterClient
 from system.test_bags import PER_SAMPLE, SINE, graph_up
 
 PERIOD_NS = 500_000  # 2 kHz
@@ -86,14 +85,7 @@ def test_a_parameter_change_stamped_by_a_node_clock_does_not_move_the_sample_clo
     path = tmp_path / 'run'
     recorder = record(processes, probe_node, path, '--duration', '0.5')
     procs = start_graph(processes, probe_node, sim={**SINE, 'duration_s': 1.0})
-    for attempt in range(3):  # a request sent before its reply path matched is lost
-        try:
-            with ParameterClient('sim_node', node=probe_node, timeout_s=10.0) as client:
-                assert client.set('disturbance.amplitude_m_per_s2', '2.0') == (True, '')
-            break
-        except TimeoutError:
-            if attempt == 2:
-                raise
+    set_accepted(probe_node, 'sim_node', 'disturbance.amplitude_m_per_s2', '2.0')
     recorder.wait(timeout=180)
     log = processes.log(recorder)
     assert recorder.returncode == 0 and 'stopping: 0.5 s of sample time recorded' in log, log
