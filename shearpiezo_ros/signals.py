@@ -61,14 +61,19 @@ def restore(previous):
 
 @contextlib.contextmanager
 def deferred():
-    """Hold the stop signals back (the kernel keeps them pending) for the block: a Ctrl-C
-    inside the import of a C extension (numpy's) surfaces as an ImportError traceback, not
-    as an interrupt. On leaving, a pending signal is delivered and raises as usual."""
-    held = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+    """Hold the stop signals back for the block: a Ctrl-C inside the import of a C extension
+    (numpy's) surfaces as an ImportError traceback, not as an interrupt. A signal that came
+    is noted, and raised again on leaving, to the handlers in force before. (Not a blocked
+    signal mask: in a process with threads another thread would take the signal.)"""
+    came = []
+    previous = {sig: signal.signal(sig, lambda signum, _frame: came.append(signum))
+                for sig in STOP_SIGNALS}
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, held)
+        restore(previous)
+        if came:
+            signal.raise_signal(came[0])
 
 
 def keep_discovery_local(environ=os.environ):
