@@ -55,7 +55,10 @@ def pytest_sessionfinish(session):
 # Tiers: `make check` runs what needs no installed executable and no live graph.
 LIVE_DIRECTORIES = ('system', 'package', 'bench')
 LIVE_FIXTURES = {'processes', 'probe_node'}
+
+
 def pytest_collection_modifyitems(config, items):
+    """Mark the live tier; start the slowest files first (harness/order.py)."""
     for item in items:
         parts = item.path.relative_to(REPO / 'test').parts
         if parts[0] in LIVE_DIRECTORIES or LIVE_FIXTURES & set(item.fixturenames):
