@@ -20,15 +20,3 @@ def user_environment():
 def run_as_typed(command, cwd, env=None, timeout=600):
     return subprocess.run(['bash', '-c', command], cwd=cwd, env=env or user_environment(),
                           capture_output=True, text=True, timeout=timeout)
-
-
-def summary_keys(value):
-    """Every key of an experiment summary's figures, nested (not inside 'applied')."""
-    if isinstance(value, dict):
-        for key, v in value.items():
-            yield key
-            if key != 'applied':
-                yield from summary_keys(v)
-    elif isinstance(value, list):
-        for v in value:
-            yield from summary_keys(v)

@@ -10,7 +10,8 @@ import sys
 
 import pytest
 
-from harness.commands import run_as_typed, summary_keys
+from harness.commands import run_as_typed
+from harness.summaries import summary_keys
 from shearpiezo_ros.experiments import summary
 
 REPO = pathlib.Path(__file__).resolve().parents[2]

@@ -11,7 +11,7 @@ import sys
 
 import pytest
 
-from harness.commands import summary_keys
+from harness.summaries import summary_keys
 from shearpiezo_ros import topics
 from shearpiezo_ros.bag.reader import open_bag
 from shearpiezo_ros.experiments import summary, time_response
