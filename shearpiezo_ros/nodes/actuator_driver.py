@@ -57,8 +57,8 @@ class ActuatorDriver(RigNode):
         self.scan_watchdog = ScanWatchdog(values['scan_timeout_s'])
         self._ramp_timer = None
         self.subscribe_scalar(topics.ACTUATOR_COMMAND, self._on_command)
-        self._rate_ok = self.sample_rate_check(topics.SAMPLE_CLOCK)
-        self.subscribe_clock(topics.SAMPLE_CLOCK, self._on_clock)
+        # a scan clock of another rate stops the driver (its shut-down ramps to 0 V)
+        self.subscribe_clock(topics.SAMPLE_CLOCK, self.core.on_clock, rate_checked=True)
         for service, handler in ((topics.ARM, self._arm), (topics.DISARM, self._disarm),
                                  (topics.EMERGENCY_STOP, self._estop)):
             self.create_service(service.type, service.name, handler)
@@ -76,10 +76,6 @@ class ActuatorDriver(RigNode):
                                    watchdog_periods=limits.watchdog_periods)
         except ValueError as error:
             raise ValueError(_parameter_names(str(error))) from None
-
-    def _on_clock(self, stamp_ns):
-        if self._rate_ok(stamp_ns):  # a scan clock of another rate stops the driver
-            self.core.on_clock(stamp_ns)
 
     def _on_command(self, stamp_ns, command_v, _):
         if not self.failure:

@@ -116,19 +116,19 @@ class RigNode(Node):
         self.declare('sample_rate_hz', DEFAULT_SAMPLE_RATE_HZ, 'control rate [Hz], the scan '
                      "clock's", read_only=True, bounds=(1.0, 100000.0))
 
-    def sample_rate_check(self, topic):
-        """``ok(stamp_ns)`` for each sample of ``topic``: False, and the node fails (see
-        :meth:`fail`), when the stamps disagree with ``sample_rate_hz``."""
+    def _rate_checked(self, topic, callback):
+        """``callback`` for each sample of ``topic`` while its stamps agree with
+        ``sample_rate_hz``; at the first that disagrees the node fails (see :meth:`fail`)
+        and no sample is passed on any more."""
         check = SampleRateCheck(self.get_parameter('sample_rate_hz').value, topic.name)
 
-        def ok(stamp_ns):
-            if check.done:
-                return not check.reason
-            if not check.on_stamp(stamp_ns):
+        def checked(stamp_ns, *rest):
+            if not check.done and not check.on_stamp(stamp_ns):
                 self.fail(check.reason)
-            return not check.reason
+            if not check.reason:
+                callback(stamp_ns, *rest)
 
-        return ok
+        return checked
 
     def fail(self, reason):
         """End the node's run: :func:`spin_nodes` stops every node it spins and raises
@@ -185,13 +185,19 @@ class RigNode(Node):
     def subscribe(self, topic, callback):
         return self.create_subscription(topic.type, topic.name, callback, topic.qos)
 
-    def subscribe_scalar(self, topic, callback):
-        """``callback(stamp_ns, value, flag)`` per sample, decoded straight from the bytes."""
+    def subscribe_scalar(self, topic, callback, rate_checked=False):
+        """``callback(stamp_ns, value, flag)`` per sample, decoded straight from the bytes;
+        ``rate_checked``: the node's run ends if the stamps disagree with its rate."""
+        if rate_checked:
+            callback = self._rate_checked(topic, callback)
         return self.create_subscription(topic.type, topic.name,
                                         topics.scalar_callback(callback), topic.qos, raw=True)
 
-    def subscribe_clock(self, topic, callback):
-        """``callback(stamp_ns)`` per Clock message, decoded straight from the bytes."""
+    def subscribe_clock(self, topic, callback, rate_checked=False):
+        """``callback(stamp_ns)`` per Clock message, decoded straight from the bytes;
+        ``rate_checked`` as for :meth:`subscribe_scalar`."""
+        if rate_checked:
+            callback = self._rate_checked(topic, callback)
         return self.create_subscription(topic.type, topic.name, topics.clock_callback(callback),
                                         topic.qos, raw=True)
 

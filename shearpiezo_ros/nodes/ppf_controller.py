@@ -56,8 +56,7 @@ class PpfControllerNode(RigNode):
         self.apply(self.values())
         self.command_pub = self.scalar_publisher(topics.ACTUATOR_COMMAND)
         self.state_pub = self.publisher(topics.CONTROLLER_STATE)
-        self._rate_ok = self.sample_rate_check(topics.SENSOR_VOLTAGE)
-        self.subscribe_scalar(topics.SENSOR_VOLTAGE, self._on_voltage)
+        self.subscribe_scalar(topics.SENSOR_VOLTAGE, self._on_voltage, rate_checked=True)
         self.publish_diagnostics_every(1.0, self._status)
         self.accept_runtime_changes()
 
@@ -78,8 +77,6 @@ class PpfControllerNode(RigNode):
         self._state_decimation = values['state_decimation']
 
     def _on_voltage(self, stamp_ns, sensor_v, _):
-        if not self._rate_ok(stamp_ns):
-            return
         self.parameter_log.at_sample(stamp_ns)  # accepted changes act from this sample
         command = self.core.step(sensor_v)
         self.rate.tick()

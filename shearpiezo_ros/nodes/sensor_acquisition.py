@@ -29,8 +29,7 @@ class SensorAcquisition(RigNode):
         self.adc = Adc(v['adc_bits'], v['adc_range_v'])
         self.rate = RateMeter()
         self.voltage_pub = self.scalar_publisher(topics.SENSOR_VOLTAGE)
-        self._rate_ok = self.sample_rate_check(topics.SENSOR_CHARGE)
-        self.subscribe_scalar(topics.SENSOR_CHARGE, self._on_charge)
+        self.subscribe_scalar(topics.SENSOR_CHARGE, self._on_charge, rate_checked=True)
         self.publish_diagnostics_every(1.0, self._status)
         self.accept_runtime_changes()
 
@@ -38,8 +37,6 @@ class SensorAcquisition(RigNode):
         """Every parameter here is read-only: rclpy refuses changes before this is asked."""
 
     def _on_charge(self, stamp_ns, charge_c, _):
-        if not self._rate_ok(stamp_ns):
-            return
         volts, clipped = self.adc.sample(self.amplifier.step(charge_c))
         self.rate.tick()
         self.voltage_pub.publish(volts, stamp_ns, flag=clipped)

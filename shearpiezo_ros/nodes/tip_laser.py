@@ -31,8 +31,7 @@ class TipLaser(RigNode):
         self.rate = RateMeter()
         self.out_of_range = 0
         self.reading_pub = self.scalar_publisher(topics.TIP_LASER)
-        self._rate_ok = self.sample_rate_check(topics.TIP_DISPLACEMENT_TRUE)
-        self.subscribe_scalar(topics.TIP_DISPLACEMENT_TRUE, self._on_tip)
+        self.subscribe_scalar(topics.TIP_DISPLACEMENT_TRUE, self._on_tip, rate_checked=True)
         self.publish_diagnostics_every(1.0, self._status)
         self.accept_runtime_changes()
 
@@ -40,8 +39,6 @@ class TipLaser(RigNode):
         """Every parameter here is read-only: rclpy refuses changes before this is asked."""
 
     def _on_tip(self, stamp_ns, displacement_m, _):
-        if not self._rate_ok(stamp_ns):
-            return
         # the sample's own noise value, whatever messages came before
         value, in_range = self.laser.measure(displacement_m, round(stamp_ns / self.period_ns))
         self.out_of_range += not in_range
