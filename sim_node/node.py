@@ -160,6 +160,7 @@ class SimNode(RigNode):
         stamp = self._sample.k * self.period_ns
         self.sample_clock_pub.publish(cdr.pack_clock(stamp))
         self._sent_at = time.monotonic()
+        self.daq.ask(self._sent_at)
         self.answered = False
         self.charge_pub.publish(self._sample.sensor_charge_c, stamp)
 
@@ -202,7 +203,7 @@ class SimNode(RigNode):
 
     def _on_applied(self, stamp_ns, applied_v, _):
         self._answered_at = time.monotonic()
-        self.daq.write(applied_v, self._answered_at)
+        self.daq.write(applied_v)
         if self._sent_at is None or stamp_ns != self.rig.k * self.period_ns:
             return  # a late answer (its sample was already stepped) or before the start
         self.answered = True

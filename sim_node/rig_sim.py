@@ -70,7 +70,7 @@ class SimulatedRig:
 
 
 def daq_wall_timeout_s(periods, sample_rate_hz, lockstep_timeout_s):
-    """Wall time [s] the simulated DAQ holds an update at most.
+    """Wall time [s] the simulated DAQ waits for an unanswered sample at most.
 
     The real DAQ's watchdog (NI 9264) counts ``periods`` of its hardware clock, i.e.
     ``periods / sample_rate_hz`` of wall time. A lockstep sim_node whose driver is dead
@@ -79,8 +79,8 @@ def daq_wall_timeout_s(periods, sample_rate_hz, lockstep_timeout_s):
     The bound is never below two lockstep waits: a live loop slowed by load that misses one
     deadline answers the next sample within the second, and lockstep runs stay
     deterministic. Since sim_node steps at least once per ``lockstep_timeout_s``, a dead
-    driver leaves 0 V on the beam within this bound plus one ``lockstep_timeout_s`` of its
-    last answer (3 s at 2 kHz, 1000 periods and 1 s).
+    driver leaves 0 V on the beam within this bound plus one ``lockstep_timeout_s`` of the
+    first sample it left unanswered (3 s at 2 kHz, 1000 periods and 1 s).
     """
     return max(periods / sample_rate_hz, 2.0 * lockstep_timeout_s)
 
@@ -89,31 +89,44 @@ class DaqOutputWatchdog:
     """The DAQ's output watchdog (NI 9264): a driver that stops updating gets 0 V.
 
     The DAQ holds the last voltage written; if no update comes for ``periods`` sample
-    periods or for ``timeout_s`` of wall time, whichever comes first, it switches the
-    output to 0 V (a step, as the hardware does) and keeps it there until an update of
-    exactly 0 V: the driver is back at rest (re-armed after a ramp, or restarted), so the
-    output never steps back up to a stale voltage. The watchdog starts with the first update.
+    periods, or the driver leaves a sample unanswered for ``timeout_s`` of wall time,
+    whichever comes first, it switches the output to 0 V (a step, as the hardware does) and
+    keeps it there until an update of exactly 0 V: the driver is back at rest (re-armed
+    after a ramp, or restarted), so the output never steps back up to a stale voltage. The
+    watchdog starts with the first update.
+
+    Wall time counts from the first sample the driver was asked for (:meth:`ask`) and has
+    not answered, not from its last answer: a lockstep run that sim_node itself pauses (an
+    acknowledging recorder behind, sim_node's own process stalled) between an answer and
+    the next sample is not the driver's silence, and tripping there would make the run
+    depend on the machine's load.
 
     Parameters
     ----------
     periods : int
         Sample periods an update is held at most, >= 1.
     timeout_s : float
-        Wall time [s] an update is held at most (see :func:`daq_wall_timeout_s`).
+        Wall time [s] a sample may wait for its answer at most (see
+        :func:`daq_wall_timeout_s`).
     """
 
     def __init__(self, periods, timeout_s=math.inf):
         self.periods = periods
         self.timeout_s = timeout_s
         self.written_v = 0.0  #: the last update [V]
-        self.written_s = None  #: when it came [s, steady clock]
+        self.asked_s = None  #: when the oldest unanswered sample was sent [s, steady clock]
         self.held = None  #: periods the last update has been held (None before the first)
         self.tripped = False
         self.trips = 0
 
-    def write(self, volts, now_s):
-        """An update from the driver: ``volts`` [V] at the actuator, at ``now_s`` [s]."""
-        self.written_v, self.written_s = volts, now_s
+    def ask(self, now_s):
+        """A sample went to the driver at ``now_s`` [s]; its answer is awaited."""
+        if self.asked_s is None:
+            self.asked_s = now_s
+
+    def write(self, volts):
+        """An update from the driver: ``volts`` [V] at the actuator."""
+        self.written_v, self.asked_s = volts, None
         self.held = 0
         if self.tripped and volts == 0.0:
             self.tripped = False
@@ -123,8 +136,8 @@ class DaqOutputWatchdog:
         if self.held is None:
             return 0.0
         self.held += 1
-        expired = self.held > self.periods or now_s - self.written_s > self.timeout_s
-        if expired and not self.tripped:
+        silent = self.asked_s is not None and now_s - self.asked_s > self.timeout_s
+        if (self.held > self.periods or silent) and not self.tripped:
             self.tripped = True
             self.trips += 1
         return 0.0 if self.tripped else self.written_v

@@ -16,7 +16,7 @@ def held(watchdog, n, now_s=0.0):
 
 def test_an_update_is_held_for_the_watchdog_periods_then_0_v():
     watchdog = DaqOutputWatchdog(PERIODS)
-    watchdog.write(150.0, 0.0)
+    watchdog.write(150.0)
     assert held(watchdog, PERIODS + 3) == [150.0] * PERIODS + [0.0] * 3
     assert watchdog.tripped and watchdog.trips == 1
 
@@ -29,12 +29,12 @@ def test_nothing_is_held_before_the_first_update():
 def test_after_a_trip_only_an_update_of_0_v_releases_the_output():
     """A driver that comes back at its old voltage must not step the beam up to it."""
     watchdog = DaqOutputWatchdog(PERIODS)
-    watchdog.write(150.0, 0.0)
+    watchdog.write(150.0)
     held(watchdog, PERIODS + 1)
-    watchdog.write(149.0, 0.0)
+    watchdog.write(149.0)
     assert held(watchdog, 1) == [0.0]
-    watchdog.write(0.0, 0.0)
-    watchdog.write(0.5, 0.0)
+    watchdog.write(0.0)
+    watchdog.write(0.5)
     assert held(watchdog, 1) == [0.5] and not watchdog.tripped
 
 
@@ -46,7 +46,7 @@ def test_no_output_is_older_than_the_watchdog_periods(stream):
     age, last = None, 0.0
     for update in stream:
         if update is not None:
-            watchdog.write(update, 0.0)
+            watchdog.write(update)
             age, last = 0, update
         output = watchdog.output(0.0)
         age = None if age is None else age + 1
@@ -60,17 +60,33 @@ TIMEOUT_S = 2.0
 @given(st.lists(st.tuples(st.floats(0.0, 3.0), st.one_of(st.none(), st.floats(-200, 200))),
                 max_size=100))
 def test_no_output_is_older_than_the_wall_timeout(stream):
-    """Each sample comes ``dt`` seconds of wall time after the one before and writes or not:
-    the output is the last write at most TIMEOUT_S old on the wall clock, or 0 V."""
+    """Each sample is sent, then ``dt`` seconds of wall time later answered or not: the
+    output is 0 V or the last answer, given while no sample has waited over TIMEOUT_S."""
     watchdog = DaqOutputWatchdog(10 ** 9, TIMEOUT_S)
-    now_s, written_s, last = 0.0, None, 0.0
+    now_s, asked_s, last = 0.0, None, 0.0
     for dt_s, update in stream:
+        watchdog.ask(now_s)
+        asked_s = now_s if asked_s is None else asked_s
         now_s += dt_s
         if update is not None:
-            watchdog.write(update, now_s)
-            written_s, last = now_s, update
+            watchdog.write(update)
+            asked_s, last = None, update
         output = watchdog.output(now_s)
-        assert output == 0.0 or (output == last and now_s - written_s <= TIMEOUT_S)
+        assert output == 0.0 or (output == last and
+                                 (asked_s is None or now_s - asked_s <= TIMEOUT_S))
+
+
+def test_a_pause_between_an_answer_and_the_next_sample_is_not_the_drivers_silence():
+    """A lockstep run paused by its recorder (or by sim_node's own process stalling) after
+    the driver answered: the next sample goes out late, but its answer comes at once, so
+    the run does not depend on how loaded the machine is."""
+    watchdog = DaqOutputWatchdog(10 ** 9, TIMEOUT_S)
+    watchdog.ask(0.0)
+    watchdog.write(150.0)
+    assert watchdog.output(0.001) == 150.0
+    watchdog.ask(10 * TIMEOUT_S)  # the run resumes
+    watchdog.write(151.0)
+    assert watchdog.output(10 * TIMEOUT_S + 0.001) == 151.0 and not watchdog.tripped
 
 
 def test_a_dead_driver_in_lockstep_leaves_0_v_within_the_stated_bound():
@@ -80,8 +96,11 @@ def test_a_dead_driver_in_lockstep_leaves_0_v_within_the_stated_bound():
     timeout_s = 1.0
     wall_s = daq_wall_timeout_s(1000, 2000.0, timeout_s)
     watchdog = DaqOutputWatchdog(1000, wall_s)
-    watchdog.write(150.0, 0.0)
-    outputs = [watchdog.output(k * timeout_s) for k in range(1, 5)]  # one miss a second
+    watchdog.write(150.0)
+    outputs = []
+    for k in range(4):  # one miss a second
+        watchdog.ask(k * timeout_s)
+        outputs.append(watchdog.output((k + 1) * timeout_s))
     assert outputs == [150.0, 150.0, 0.0, 0.0] and watchdog.trips == 1
     assert wall_s + timeout_s == 3.0
 
@@ -96,7 +115,8 @@ def test_the_wall_timeout_is_the_daqs_and_never_trips_on_one_missed_deadline(
     wall_s = daq_wall_timeout_s(periods, rate_hz, lockstep_timeout_s)
     assert wall_s >= periods / rate_hz and wall_s >= 2 * lockstep_timeout_s
     watchdog = DaqOutputWatchdog(periods, wall_s)
-    watchdog.write(10.0, 0.0)
+    watchdog.write(10.0)
+    watchdog.ask(0.0)
     late_s = lockstep_timeout_s * (1 + 1e-6)  # the timeout's advance, just after it
     assert watchdog.output(late_s) == 10.0 and not watchdog.tripped
     assert math.isfinite(wall_s)

@@ -198,6 +198,12 @@ def test_killing_the_driver_leaves_0_v_on_the_beam_within_the_daq_watchdog(
     diagnostics = Diagnostics(probe_node)
     procs, recording, applied = driven(processes, probe_node,
                                        sim={'daq_watchdog_periods': DAQ_WATCHDOG_PERIODS})
+    # 50 periods at 2 kHz is 25 ms of wall time: a loaded machine may stall the driver that
+    # long before the kill (the DAQ then trips as the hardware would), so count from here
+    _, _, values = diagnostics.wait_for(
+        '/sim_node', lambda level, message, values: values['daq_watchdog_tripped'] == 'False',
+        30, what='the DAQ holding the driver\'s answers')
+    trips_before = int(values['daq_watchdog_trips'])
     processes.kill(procs['actuator_driver'])
     recording.close()
     # lockstep: each sample without an answer waits lockstep_timeout_s
@@ -206,7 +212,8 @@ def test_killing_the_driver_leaves_0_v_on_the_beam_within_the_daq_watchdog(
         30 + DAQ_WATCHDOG_PERIODS * SIM['lockstep_timeout_s'], what='the DAQ watchdog tripped')
     diagnostics.close()
     assert level == DiagnosticStatus.ERROR and 'DAQ watchdog' in message
-    assert float(values['held_voltage_v']) == 0.0 and values['daq_watchdog_trips'] == '1'
+    assert float(values['held_voltage_v']) == 0.0
+    assert int(values['daq_watchdog_trips']) == trips_before + 1
 
 
 def test_a_dead_driver_in_lockstep_is_named_and_0_v_is_on_the_beam_within_seconds(
