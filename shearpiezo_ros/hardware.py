@@ -67,3 +67,32 @@ def check_backend(name):
                            f'({source}), which is not importable here: {error}') from None
     raise RuntimeError(f"backend '{name}': its driver library is present, but this release "
                        'ships only the simulation backend; implement DaqBackend for it')
+
+
+class LoopBackend:
+    """The rig as the rig loop (:mod:`shearpiezo_ros.rig.loop`) sees it: one :meth:`read`
+    and one :meth:`write` per period, in that order.
+
+    ``read()`` returns the sensors at the period's sample: an object with ``k`` (the sample
+    index, counting from 0 by one per period), ``sensor_charge_c`` [C],
+    ``tip_displacement_m`` [m, what the laser sees] and ``base_acceleration_m_per_s2``
+    (NaN where the rig does not measure it). ``write(volts)`` holds ``volts`` at the
+    actuator [V, already limited and slewed] until the next write. ``close()`` leaves 0 V
+    and releases the device. ``fault`` is '' or why the backend cannot go on (the loop
+    latches the driver's fault, which ramps to 0 V); ``watchdog_expired`` says the DAQ's
+    own output watchdog holds 0 V; ``output_v`` is the voltage the output holds now [V].
+    The conformance suite (test/shearpiezo_ros/rig/
+    test_backend_conformance.py) checks every backend against this.
+    """
+
+    fault = ''
+    watchdog_expired = False
+
+    def read(self):
+        raise NotImplementedError
+
+    def write(self, volts):
+        raise NotImplementedError
+
+    def close(self):
+        raise NotImplementedError

@@ -16,34 +16,19 @@ that stops answering for ``daq_watchdog_periods`` samples, or for as long in wal
 sample_rate_hz, 2 lockstep_timeout_s) + lockstep_timeout_s of wall time (3 s at the
 defaults). /diagnostics and the log name the node that stopped answering.
 """
-import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
 
-from shearpiezo_ros import cdr, model_defaults, topics
+from shearpiezo_ros import cdr, topics
 from shearpiezo_ros.analysis import LatencyHistogram
 from shearpiezo_ros.nodes.common import RateMeter, RigNode, main_for
-from sim_node.disturbance import DisturbanceSpec
-from sim_node.model import damping
-from sim_node.rig_sim import DaqOutputWatchdog, SimulatedRig, daq_wall_timeout_s
+from sim_node.rig_sim import (DISTURBANCE_DEFAULTS, DISTURBANCE_HELP, DaqOutputWatchdog,
+                              SimulatedRig, beam_model, daq_wall_timeout_s, disturbance_spec)
 
 # A real-time run that misses more of its deadlines than this is not real time any more.
 MAX_MISS_FRACTION = 0.01
 MIN_SAMPLES_JUDGED = 100
-
-# ROS parameter 'disturbance.<field>' <-> DisturbanceSpec field; 0 has a meaning for two.
-DISTURBANCE_DEFAULTS = {
-    'mode': 'off', 'amplitude_m_per_s2': 1.0, 'frequency_hz': 0.0, 'f0_hz': 1.0,
-    'f1_hz': 1000.0, 'duration_s': 10.0, 'sweep': 'linear', 'rms_m_per_s2': 1.0, 'seed': 0,
-    'start_s': 0.0, 'stop_s': 0.0}
-DISTURBANCE_HELP = {
-    'mode': "'off', 'sine', 'chirp' or 'noise'", 'amplitude_m_per_s2': 'sine/chirp peak',
-    'frequency_hz': 'sine frequency [Hz] (0: the model\'s f1)', 'f0_hz': 'chirp start [Hz]',
-    'f1_hz': 'chirp end [Hz]', 'duration_s': 'chirp sweep time [s]',
-    'sweep': "'linear' or 'log'", 'rms_m_per_s2': 'white-noise rms', 'seed': 'noise seed',
-    'start_s': 'switch-on time [s]', 'stop_s': 'switch-off time [s] (0: never)'}
-
 
 # What sim_node publishes per sample (or every clock_decimation samples)
 SAMPLE_TOPICS = (topics.CLOCK, topics.SAMPLE_CLOCK, topics.BASE_ACCELERATION,
@@ -81,8 +66,7 @@ class SimNode(RigNode):
         for field, default in DISTURBANCE_DEFAULTS.items():
             self.declare(f'disturbance.{field}', default, DISTURBANCE_HELP[field])
         v = self.values()
-        self.model = damping.with_modal_damping(_load(v['model_file']),
-                                                damping.overrides(v['damping.zeta1']))
+        self.model = beam_model(v)
         self.rig = SimulatedRig(self.model, v['sample_rate_hz'], self._disturbance_spec(v))
         self.period_ns = round(1e9 / v['sample_rate_hz'])
         self.lockstep = v['lockstep']
@@ -132,10 +116,7 @@ class SimNode(RigNode):
             self._watch_timer.timer_period_ns = round(_watch_period_s(self.timeout_s) * 1e9)
 
     def _disturbance_spec(self, values):
-        fields = {f: values[f'disturbance.{f}'] for f in DISTURBANCE_DEFAULTS}
-        fields['frequency_hz'] = fields['frequency_hz'] or float(self.model.frequencies_hz[0])
-        fields['stop_s'] = fields['stop_s'] or math.inf
-        return DisturbanceSpec.from_dict(fields)
+        return disturbance_spec(values, self.model)
 
     # -- stepping --------------------------------------------------------------------
     def _graph_ready(self):
@@ -350,11 +331,6 @@ RECORDER_PATIENCE_S = 10.0
 def _watch_period_s(lockstep_timeout_s):
     """Period [s] of the lockstep watch: a timeout is noticed within a quarter of it."""
     return min(lockstep_timeout_s / 4, 0.05)
-
-
-def _load(model_file):
-    from sim_node.model.model_file import load_reduced_model
-    return load_reduced_model(model_defaults.model_path(model_file))
 
 
 def main(args=None):

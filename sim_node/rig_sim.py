@@ -7,11 +7,43 @@ acceleration over [t_k, t_k+1) while the beam advances (zero-order hold, exact).
 import math
 from dataclasses import dataclass
 
+from shearpiezo_ros import model_defaults
 from sim_node.beam import ReducedBeam
-from sim_node.disturbance import BaseDisturbance
+from sim_node.disturbance import BaseDisturbance, DisturbanceSpec
 
 INPUTS = ('base_acceleration', 'actuator_voltage')
 OUTPUTS = ('tip_displacement', 'sensor_charge')
+
+
+# ROS parameter 'disturbance.<field>' <-> DisturbanceSpec field; 0 has a meaning for two.
+DISTURBANCE_DEFAULTS = {
+    'mode': 'off', 'amplitude_m_per_s2': 1.0, 'frequency_hz': 0.0, 'f0_hz': 1.0,
+    'f1_hz': 1000.0, 'duration_s': 10.0, 'sweep': 'linear', 'rms_m_per_s2': 1.0, 'seed': 0,
+    'start_s': 0.0, 'stop_s': 0.0}
+DISTURBANCE_HELP = {
+    'mode': "'off', 'sine', 'chirp' or 'noise'", 'amplitude_m_per_s2': 'sine/chirp peak',
+    'frequency_hz': 'sine frequency [Hz] (0: the model\'s f1)', 'f0_hz': 'chirp start [Hz]',
+    'f1_hz': 'chirp end [Hz]', 'duration_s': 'chirp sweep time [s]',
+    'sweep': "'linear' or 'log'", 'rms_m_per_s2': 'white-noise rms', 'seed': 'noise seed',
+    'start_s': 'switch-on time [s]', 'stop_s': 'switch-off time [s] (0: never)'}
+
+
+
+def beam_model(values):
+    """The reduced model sim_node's parameter ``values`` name (``model_file``), with its
+    first mode's damping set by ``damping.zeta1`` (0: the file's)."""
+    from sim_node.model import damping
+    from sim_node.model.model_file import load_reduced_model
+    model = load_reduced_model(model_defaults.model_path(values['model_file']))
+    return damping.with_modal_damping(model, damping.overrides(values['damping.zeta1']))
+
+
+def disturbance_spec(values, model):
+    """The base disturbance of sim_node's ``disturbance.*`` parameter ``values``."""
+    fields = {f: values[f'disturbance.{f}'] for f in DISTURBANCE_DEFAULTS}
+    fields['frequency_hz'] = fields['frequency_hz'] or float(model.frequencies_hz[0])
+    fields['stop_s'] = fields['stop_s'] or math.inf
+    return DisturbanceSpec.from_dict(fields)
 
 
 @dataclass(frozen=True)

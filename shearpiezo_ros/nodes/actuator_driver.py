@@ -8,21 +8,12 @@ scan-clock watchdog are in ``sample_sync``.
 """
 import time
 
-from diagnostic_msgs.msg import DiagnosticStatus
-
 from shearpiezo_ros import hardware, topics
-from shearpiezo_ros.actuator_safety import (ActuatorLimits, ActuatorSafety, ArmState,
-                                            min_slew_rate_v_per_s)
+from shearpiezo_ros.actuator_safety import ActuatorLimits, ArmState, min_slew_rate_v_per_s
 from shearpiezo_ros.nodes.common import RateMeter, RigNode, main_for
 from shearpiezo_ros.param_values import Bounds
-from shearpiezo_ros.sample_sync import DriverCore, ScanWatchdog
-
-# A command may lead the newest scan tick by this many periods (its own tick, and in
-# lockstep the one before, still in flight); anything further ahead is for no sample.
-# It is also how many scan ticks an e-stop can wait at most for the core's next tick.
-MAX_COMMAND_LEAD_PERIODS = 2
-# ActuatorLimits field -> the ROS parameter that sets it, for rejection messages.
-PARAMETER_OF_FIELD = {'user_limit_v': 'voltage_limit_v'}
+from shearpiezo_ros.rig.cores import Driver
+from shearpiezo_ros.sample_sync import ScanWatchdog
 
 
 class ActuatorDriver(RigNode):
@@ -48,34 +39,24 @@ class ActuatorDriver(RigNode):
                      'own watchdog acts first)', read_only=True, bounds=(0.01, 600.0))
         values = self.values()
         hardware.check_backend(values['backend'])
-        self.safety = ActuatorSafety(_limits(values), values['sample_rate_hz'])
         self.rate = RateMeter()
         self.applied_pub = self.scalar_publisher(topics.ACTUATOR_APPLIED)
-        self.core = DriverCore(self.safety, round(1e9 / values['sample_rate_hz']),
-                               self._publish, MAX_COMMAND_LEAD_PERIODS, self._log_fault)
-        self.ticker = self.core.ticker
+        self.driver = Driver(values, self._publish, self._log_fault)
+        self.safety, self.core, self.ticker = (self.driver.safety, self.driver.core,
+                                               self.driver.ticker)
         self.scan_watchdog = ScanWatchdog(values['scan_timeout_s'])
         self._ramp_timer = None
         self.subscribe_scalar(topics.ACTUATOR_COMMAND, self._on_command)
         # a scan clock of another rate stops the driver (its shut-down ramps to 0 V)
         self.subscribe_clock(topics.SAMPLE_CLOCK, self.core.on_clock, rate_checked=True)
-        for service, handler in ((topics.ARM, self._arm), (topics.DISARM, self._disarm),
-                                 (topics.EMERGENCY_STOP, self._estop)):
-            self.create_service(service.type, service.name, handler)
-        if values['auto_arm'] and values['backend'] == 'simulation':
-            self.safety.arm()
+        for service in (topics.ARM, topics.DISARM, topics.EMERGENCY_STOP):
+            self.create_service(service.type, service.name, self._service_handler(service))
         self.steady_timer(values['scan_timeout_s'] / 4, self._poll_scan_clock)
         self.publish_diagnostics_every(1.0, self._status)
         self.accept_runtime_changes()
 
     def apply(self, values):
-        try:
-            limits = _limits(values)
-            self.safety.set_limits(user_limit_v=limits.user_limit_v,
-                                   slew_rate_v_per_s=limits.slew_rate_v_per_s,
-                                   watchdog_periods=limits.watchdog_periods)
-        except ValueError as error:
-            raise ValueError(_parameter_names(str(error))) from None
+        self.driver.apply(values)
 
     def _on_command(self, stamp_ns, command_v, _):
         if not self.failure:
@@ -113,41 +94,20 @@ class ActuatorDriver(RigNode):
         if self.safety.state is not ArmState.FAULT:  # once, not per sample of a bad clock
             self.get_logger().error(f'{reason}: ramping to 0 V; arm to clear the fault')
 
-    def _arm(self, request, response):
-        response.success = self.safety.arm()
-        response.message = ('armed' if response.success
-                            else f'refused: output is {self.safety.applied_v:.3f} V, ramping to 0')
-        return response
+    def _service_handler(self, service):
+        name = service.name.rsplit('/', 1)[-1]
 
-    def _disarm(self, request, response):
-        self.safety.disarm()
-        response.success, response.message = True, self.safety.state.name.lower()
-        return response
-
-    def _estop(self, request, response):
-        self.safety.emergency_stop()
-        response.success, response.message = True, 'emergency stop latched; arm to clear'
-        return response
+        def handle(request, response):
+            response.success, response.message = (self.driver.service(name)
+                                                  if self.loop_link is None
+                                                  else self.loop_link.call(name))
+            return response
+        return handle
 
     def _status(self):
-        s, ticker = self.safety.status, self.ticker
-        level = (DiagnosticStatus.ERROR if s.state in (ArmState.ESTOP, ArmState.FAULT)
-                 else DiagnosticStatus.WARN if s.watchdog_tripped else DiagnosticStatus.OK)
-        values = {'rate_hz': f'{self.rate.rate_hz():.1f}', 'state': s.state.name,
-                  'applied_v': s.applied_v, 'watchdog_tripped': s.watchdog_tripped,
-                  'watchdog_trips': s.watchdog_trips, 'rejected_commands': s.rejected_commands,
-                  'voltage_limited_samples': s.voltage_limited_samples,
-                  'slew_limited_samples': s.slew_limited_samples,
-                  'effective_limit_v': s.effective_limit_v,
-                  'fault_reason': s.fault_reason, 'last_fault_reason': s.last_fault_reason,
-                  'faults': s.faults,
-                  'scan_clock_lost': self.scan_watchdog.lost,
-                  'scan_clock_losses': self.scan_watchdog.losses,
-                  'scan_clock_faults': ticker.clock_faults, 'late_commands': ticker.late_commands,
-                  'unknown_sample_commands': ticker.unknown_commands}
-        message = (f'fault: {s.fault_reason}' if s.state is ArmState.FAULT
-                   else s.state.name.lower())
-        return level, message, values
+        return self.driver.status(self.rate.rate_hz(), {
+            'scan_clock_lost': self.scan_watchdog.lost,
+            'scan_clock_losses': self.scan_watchdog.losses})
 
     def on_shutdown(self):
         """Going down: e-stop and ramp to 0 V at the slew rate, publishing each step."""
@@ -160,19 +120,6 @@ class ActuatorDriver(RigNode):
                 break
             stamp += period
             self.core.tick(stamp, None)
-
-
-def _limits(values):
-    return ActuatorLimits(user_limit_v=values['voltage_limit_v'],
-                          slew_rate_v_per_s=values['slew_rate_v_per_s'],
-                          watchdog_periods=values['watchdog_periods'])
-
-
-def _parameter_names(message):
-    """A core's rejection, with its field names replaced by the ROS parameters' names."""
-    for field, parameter in PARAMETER_OF_FIELD.items():
-        message = message.replace(field, parameter)
-    return message
 
 
 def main(args=None):

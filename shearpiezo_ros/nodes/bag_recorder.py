@@ -82,7 +82,8 @@ class BagRecorder(RigNode):
         self.get_logger().info(f'recording {len(chosen)} topics to {self.writer.path}')
 
     def _record(self, topic, paced):
-        connection = self.writer.add_topic(topic.name, _msgtype(topic.type), [_qos(topic.qos)])
+        connection = self.writer.add_topic(topic.name, msgtype_of(topic.type),
+                                           [qos_of(topic.qos)])
         write, written, name = self.writer.write, self.written_ns, topic.name
         if name in SAMPLE_TOPICS:
             def receive(data):
@@ -243,12 +244,12 @@ def _deep(profile):
                       reliability=profile.reliability, durability=profile.durability)
 
 
-def _msgtype(cls):
+def msgtype_of(cls):
     """'pkg/msg/Type' of an rclpy message class."""
     return f'{cls.__module__.split(".")[0]}/msg/{cls.__name__}'
 
 
-def _qos(profile):
+def qos_of(profile):
     """An rclpy QoSProfile as rosbags stores it in the bag's offered_qos_profiles."""
     def time_of(duration):
         sec, nsec = divmod(duration.nanoseconds, 1_000_000_000)

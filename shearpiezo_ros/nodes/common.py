@@ -46,6 +46,9 @@ class RigNode(Node):
     """
 
     SAMPLE_STAMPED_PARAMETERS = False  # True: the node calls parameter_log.at_sample
+    # In loop mode (shearpiezo_ros.nodes.rig_loop) the rig loop steps this node's cores:
+    # accepted changes and service calls go to it, diagnostics come from it.
+    loop_link = None
 
     def __init__(self, name, **kwargs):
         super().__init__(name, **kwargs)
@@ -157,6 +160,8 @@ class RigNode(Node):
         except (ValueError, TypeError) as error:
             return SetParametersResult(successful=False, reason=str(error))
         self.parameter_log.accepted(changes)
+        if self.loop_link is not None:
+            self.loop_link.apply(self.get_name(), candidate)
         return SetParametersResult(successful=True)
 
     def set_parameters_atomically(self, parameter_list):
@@ -231,7 +236,8 @@ class RigNode(Node):
         publisher = self.publisher(topics.DIAGNOSTICS)
 
         def publish():
-            level, message, values = status_fn()
+            level, message, values = (status_fn() if self.loop_link is None
+                                      else self.loop_link.status(self.get_name()))
             status = DiagnosticStatus(level=level, name=self.get_fully_qualified_name(),
                                       message=message, hardware_id='shearpiezo_rig')
             status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]

@@ -44,10 +44,10 @@ def build_all(sim_overrides=(), **node_options):
 
 
 @contextlib.contextmanager
-def initialised(config):
-    """rclpy initialised with the params file ``config`` (the spin loop handles SIGINT);
-    shut down on exit."""
-    rclpy.init(args=['--ros-args', '--params-file', str(config)],
+def initialised(config, ros_args=()):
+    """rclpy initialised with the params file ``config`` and ``ros_args`` (the spin loop
+    handles SIGINT); shut down on exit."""
+    rclpy.init(args=['--ros-args', '--params-file', str(config), *ros_args],
                signal_handler_options=SignalHandlerOptions.NO)
     try:
         yield
@@ -56,14 +56,16 @@ def initialised(config):
 
 
 @contextlib.contextmanager
-def composed(config, sim_overrides=None, strict=False, prog='shearpiezo', sections=True):
+def composed(config, sim_overrides=None, strict=False, prog='shearpiezo', sections=True,
+             ros_args=()):
     """rclpy initialised with the params file ``config`` and the five nodes built; rclpy
     is shut down on exit. ``sim_overrides`` ({name: value}) go to sim_node's constructor,
     so they win over every params-file entry. Entries of ``config`` that a node ignores are
     warnings on stderr prefixed with the node's name, or with ``strict`` NodeRefused, as
     each node run as its own process says them; sections that name no node (unless
-    ``sections`` is False: the caller checked them) are said once, prefixed ``prog``."""
-    with initialised(config):
+    ``sections`` is False: the caller checked them) are said once, prefixed ``prog``.
+    ``ros_args`` are more ROS arguments (``-p name:=value`` for every node)."""
+    with initialised(config, ros_args):
         nodes = build_all([Parameter(k, value=v) for k, v in (sim_overrides or {}).items()])
         if sections:
             report_params_file_problems(prog, [str(config)], [], strict)

@@ -6,7 +6,6 @@ core's reason and changes nothing. ``frequency_hz`` = 0 or ``h0`` = 0, at start-
 runtime, mean "take f1 or H0 from the reduced model file": the model's value is what the
 parameter then holds, so ``param get`` shows the value in force.
 """
-from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
 
@@ -14,6 +13,7 @@ from shearpiezo_ros import model_defaults, ppf, topics
 from shearpiezo_ros.nodes.common import RateMeter, RigNode, main_for
 from shearpiezo_ros.param_values import Bounds
 from shearpiezo_ros.ppf import SwitchedPPF
+from shearpiezo_ros.rig.cores import ppf_status
 
 _FROM_MODEL = ('frequency_hz', 'h0')  # 0 means the model's f1, H0
 
@@ -88,12 +88,7 @@ class PpfControllerNode(RigNode):
                 command, s.v_a_1, float(self.core.enabled), float(self.controller.saturated)]))
 
     def _status(self):
-        saturations = self.controller.saturation_count
-        level = DiagnosticStatus.WARN if self.controller.saturated else DiagnosticStatus.OK
-        p = self.controller.params
-        return level, 'enabled' if self.core.enabled else 'disabled', {
-            'rate_hz': f'{self.rate.rate_hz():.1f}', 'gain': p.gain, 'damping': p.damping,
-            'frequency_hz': p.frequency_hz, 'h0': p.h0, 'saturated_samples': saturations}
+        return ppf_status(self.core, self.rate.rate_hz())
 
 
 def main(args=None):

@@ -3,11 +3,9 @@
 The amplifier components and the ADC range are hardware, so their parameters are
 read-only; the arithmetic is in ``signal_chain``.
 """
-from diagnostic_msgs.msg import DiagnosticStatus
-
 from shearpiezo_ros import hardware, topics
 from shearpiezo_ros.nodes.common import RateMeter, RigNode, main_for
-from shearpiezo_ros.signal_chain import Adc, ChargeAmplifier
+from shearpiezo_ros.rig.cores import Acquisition
 
 
 class SensorAcquisition(RigNode):
@@ -24,9 +22,7 @@ class SensorAcquisition(RigNode):
                      bounds=(1e-3, 100.0))
         v = self.values()
         hardware.check_backend(v['backend'])
-        self.amplifier = ChargeAmplifier(v['sample_rate_hz'], v['feedback_capacitance_f'],
-                                         v['feedback_resistance_ohm'])
-        self.adc = Adc(v['adc_bits'], v['adc_range_v'])
+        self.core = Acquisition(v)
         self.rate = RateMeter()
         self.voltage_pub = self.scalar_publisher(topics.SENSOR_VOLTAGE)
         self.subscribe_scalar(topics.SENSOR_CHARGE, self._on_charge, rate_checked=True)
@@ -37,16 +33,12 @@ class SensorAcquisition(RigNode):
         """Every parameter here is read-only: rclpy refuses changes before this is asked."""
 
     def _on_charge(self, stamp_ns, charge_c, _):
-        volts, clipped = self.adc.sample(self.amplifier.step(charge_c))
+        volts, clipped = self.core.step(charge_c)
         self.rate.tick()
         self.voltage_pub.publish(volts, stamp_ns, flag=clipped)
 
     def _status(self):
-        clipped = self.adc.clipped_samples
-        level = DiagnosticStatus.WARN if clipped else DiagnosticStatus.OK
-        return level, f'{clipped} clipped samples' if clipped else 'ok', {
-            'rate_hz': f'{self.rate.rate_hz():.1f}', 'samples': self.adc.samples,
-            'clipped_samples': clipped}
+        return self.core.status(self.rate.rate_hz())
 
 
 def main(args=None):

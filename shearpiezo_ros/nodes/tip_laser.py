@@ -3,11 +3,9 @@
 The sensor's range, resolution and noise are hardware, so read-only; the arithmetic is in
 ``signal_chain.LaserSensor``.
 """
-from diagnostic_msgs.msg import DiagnosticStatus
-
 from shearpiezo_ros import hardware, topics
 from shearpiezo_ros.nodes.common import RateMeter, RigNode, main_for
-from shearpiezo_ros.signal_chain import LaserSensor
+from shearpiezo_ros.rig.cores import Laser
 
 
 class TipLaser(RigNode):
@@ -25,11 +23,8 @@ class TipLaser(RigNode):
                      bounds=(0, 2**31 - 1))
         v = self.values()
         hardware.check_backend(v['backend'])
-        self.laser = LaserSensor(v['measuring_range_m'], v['resolution_m'], v['noise_rms_m'],
-                                 v['seed'])
-        self.period_ns = round(1e9 / v['sample_rate_hz'])
+        self.core = Laser(v)
         self.rate = RateMeter()
-        self.out_of_range = 0
         self.reading_pub = self.scalar_publisher(topics.TIP_LASER)
         self.subscribe_scalar(topics.TIP_DISPLACEMENT_TRUE, self._on_tip, rate_checked=True)
         self.publish_diagnostics_every(1.0, self._status)
@@ -39,17 +34,12 @@ class TipLaser(RigNode):
         """Every parameter here is read-only: rclpy refuses changes before this is asked."""
 
     def _on_tip(self, stamp_ns, displacement_m, _):
-        # the sample's own noise value, whatever messages came before
-        value, in_range = self.laser.measure(displacement_m, round(stamp_ns / self.period_ns))
-        self.out_of_range += not in_range
+        value, in_range = self.core.measure(stamp_ns, displacement_m)
         self.rate.tick()
         self.reading_pub.publish(value, stamp_ns, flag=not in_range)
 
     def _status(self):
-        level = DiagnosticStatus.WARN if self.out_of_range else DiagnosticStatus.OK
-        message = f'{self.out_of_range} readings out of range' if self.out_of_range else 'ok'
-        return level, message, {'rate_hz': f'{self.rate.rate_hz():.1f}',
-                                'out_of_range_readings': self.out_of_range}
+        return self.core.status(self.rate.rate_hz())
 
 
 def main(args=None):

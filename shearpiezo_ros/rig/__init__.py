@@ -1,0 +1,1 @@
+"""The rig loop: the four rig nodes' cores called directly, once per period, in real time."""

@@ -1,0 +1,156 @@
+"""The rig loop: each period, read the backend, run sensor_acquisition -> ppf_controller ->
+actuator_driver (and tip_laser) through the nodes' own cores, write the applied voltage.
+
+The shape of ros2_control's controller manager, without its transport: the same objects the
+nodes hold (:mod:`shearpiezo_ros.rig.cores`) are called directly, in the order the lockstep
+graph runs them, so a loop and a lockstep graph built from the same values compute the same
+samples bit for bit. Nothing in a period allocates, logs or publishes: each period fills one
+row of a preallocated array (:data:`COLUMNS`); parameter changes and service calls arrive
+through an inbox that is polled once per period and act from the next sample.
+"""
+import collections
+import time
+
+import numpy as np
+
+from shearpiezo_ros.ppf import SwitchedPPF
+from shearpiezo_ros.rig.cores import DRIVER_SERVICES, Acquisition, Driver, Laser, period_ns
+
+RIG_NODES = ('sensor_acquisition', 'tip_laser', 'ppf_controller', 'actuator_driver')
+# One row per sample; flags are 0.0 or 1.0 as the topics carry them in y.
+COLUMNS = ('stamp_ns', 'base_acceleration_m_per_s2', 'tip_displacement_m', 'sensor_charge_c',
+           'sensor_voltage_v', 'sensor_clipped', 'laser_m', 'laser_out_of_range',
+           'command_v', 'applied_v', 'wake_late_ns', 'write_latency_ns')
+COLUMN = {name: i for i, name in enumerate(COLUMNS)}
+
+
+class Inbox:
+    """Hand-offs to the loop from other threads: ``put`` never blocks, the loop takes all
+    that came at a period boundary (deque append and popleft are atomic in CPython)."""
+
+    def __init__(self):
+        self._queue = collections.deque()
+
+    def put(self, message):
+        self._queue.append(message)
+
+    def take(self):
+        while self._queue:
+            yield self._queue.popleft()
+
+
+class RigLoop:
+    """The four rig nodes' cores stepped once per period against ``backend``.
+
+    Parameters
+    ----------
+    backend : shearpiezo_ros.hardware.LoopBackend
+        Where samples come from and voltages go.
+    values : dict
+        ``{node name: {parameter: value}}`` for every name in :data:`RIG_NODES`, as the
+        nodes hold them (validated: the nodes' ``apply`` accepted them).
+    inbox : Inbox or None
+        Messages ``('apply', node, values)`` and ``('call', service, reply)``;
+        ``reply(success, message)`` is called from the loop.
+    """
+
+    def __init__(self, backend, values, inbox=None):
+        self.backend = backend
+        self.acquisition = Acquisition(values['sensor_acquisition'])
+        self.laser = Laser(values['tip_laser'])
+        self.ppf = SwitchedPPF(values['ppf_controller'])
+        self.driver = Driver(values['actuator_driver'], self._answer)
+        self.period_ns = period_ns(values['actuator_driver'])
+        self.inbox = inbox or Inbox()
+        self.changes = []  #: (sample index, node, values) of every change applied
+        self.k = 0  #: periods run
+        self._applied_v = 0.0
+        self._backend_fault = ''
+
+    def _answer(self, applied_v, _stamp_ns):
+        self._applied_v = applied_v
+
+    def _take_handoffs(self):
+        for message in self.inbox.take():
+            if message[0] == 'apply':
+                _, node, values = message
+                self.core_of(node).apply(values)
+                self.changes.append((self.k, node, values))
+            else:
+                _, service, reply = message
+                reply(*self.driver.service(service) if service in DRIVER_SERVICES
+                      else (False, f'unknown service {service!r}'))
+
+    def core_of(self, node):
+        """The core that takes ``node``'s parameter changes (``apply(values)``)."""
+        return {'ppf_controller': self.ppf, 'actuator_driver': self.driver}[node]
+
+    def step(self, row):
+        """Run one period; fills ``row`` (a float64 array of len(COLUMNS)) but the timing
+        columns, and returns the applied voltage [V] written."""
+        self._take_handoffs()
+        reading = self.backend.read()
+        stamp = reading.k * self.period_ns
+        sensor_v, clipped = self.acquisition.step(reading.sensor_charge_c)
+        laser_m, in_range = self.laser.measure(stamp, reading.tip_displacement_m)
+        command_v = self.ppf.step(sensor_v)
+        ticker = self.driver.ticker
+        ticker.on_clock(stamp)
+        ticker.on_command(stamp, command_v)
+        if self.backend.fault and not self._backend_fault:
+            self._backend_fault = self.backend.fault
+            self.driver.core.fault(self.backend.fault)
+        self.backend.write(self._applied_v)
+        row[:10] = (stamp, reading.base_acceleration_m_per_s2, reading.tip_displacement_m,
+                    reading.sensor_charge_c, sensor_v, clipped, laser_m, not in_range,
+                    command_v, self._applied_v)
+        self.k += 1
+        return self._applied_v
+
+
+def run(loop, samples, pacer=None, rows=None, watch=None):
+    """Run ``samples`` periods of ``loop``, paced by ``pacer`` (None: as fast as possible);
+    ``watch()`` is called before each period (the host's checks of its other threads).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``rows``, or a new (samples, len(COLUMNS)) float64 array, one row per period, with
+        each period's wake-up lateness and sample-to-write latency [ns] (0 unpaced).
+    """
+    rows = np.zeros((samples, len(COLUMNS))) if rows is None else rows
+    late, written = COLUMN['wake_late_ns'], COLUMN['write_latency_ns']
+    clock = time.monotonic_ns
+    if pacer is not None:
+        pacer.start()
+    for i in range(samples):
+        row = rows[i]
+        if watch is not None:
+            watch()
+        if pacer is None:
+            loop.step(row)
+            continue
+        row[late] = pacer.wait()
+        woke = clock()
+        loop.step(row)
+        row[written] = clock() - woke
+    return rows
+
+
+def ramp_to_zero(loop, max_periods=1_000_000):
+    """Latch the e-stop and run periods until the output is at 0 V (the slew limit sets
+    how many); returns how many it took."""
+    loop.driver.safety.emergency_stop()
+    row = np.zeros(len(COLUMNS))
+    for n in range(max_periods):
+        if loop.driver.safety.applied_v == 0.0:
+            return n
+        loop.step(row)
+    raise RuntimeError(f'the output is not at 0 V after {max_periods} periods')
+
+
+def misses(rows, period_ns_):
+    """Periods whose write came after their deadline: woken late plus the time to the
+    write is more than a period after the period's start."""
+    return int(np.count_nonzero(rows[:, COLUMN['wake_late_ns']]
+                                + rows[:, COLUMN['write_latency_ns']] > period_ns_))

@@ -1,0 +1,49 @@
+"""The ``simulation`` backend of the rig loop: sim_node's SimulatedRig and DAQ output
+watchdog stepped inside the loop, one sample per read/write, built from sim_node's own
+parameter values (model, ``damping.zeta1``, ``disturbance.*``, ``daq_watchdog_periods``)."""
+import time
+
+from shearpiezo_ros.hardware import LoopBackend
+from sim_node.rig_sim import (DaqOutputWatchdog, SimulatedRig, beam_model,
+                              daq_wall_timeout_s, disturbance_spec)
+
+
+class SimulationBackend(LoopBackend):
+    """sim_node's rig, read and written by the loop.
+
+    Parameters
+    ----------
+    values : dict
+        sim_node's parameter values (``sim_node.node.SimNode`` declares them).
+    sample_rate_hz : float
+        The loop's rate [Hz].
+    """
+
+    def __init__(self, values, sample_rate_hz):
+        model = beam_model(values)
+        self.rig = SimulatedRig(model, sample_rate_hz, disturbance_spec(values, model))
+        periods = values['daq_watchdog_periods']
+        # the loop writes every period: the DAQ's wall-time bound is its hardware clock's
+        self.daq = DaqOutputWatchdog(periods, daq_wall_timeout_s(periods, sample_rate_hz, 0.0))
+        self.closed = False
+
+    @property
+    def watchdog_expired(self):
+        return self.daq.tripped
+
+    @property
+    def output_v(self):
+        return 0.0 if self.daq.tripped or self.daq.held is None else self.daq.written_v
+
+    def read(self):
+        self.daq.ask(time.monotonic())
+        return self.rig.sample()
+
+    def write(self, volts):
+        self.daq.write(volts)
+        self.rig.advance(self.daq.output(time.monotonic()))
+
+    def close(self):
+        """0 V on the beam: the DAQ's output is set to rest."""
+        self.daq.write(0.0)
+        self.closed = True

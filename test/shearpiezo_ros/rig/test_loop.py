@@ -1,0 +1,86 @@
+"""shearpiezo_ros.rig.loop: the loop is the graph, only faster.
+
+The shipped bag was recorded from the five-process lockstep graph, with the PPF gain changed
+at a logged sample. The loop, built from the values that bag logged for every node and
+given the same change at the same sample, must compute every recorded sample bit for bit.
+"""
+import pathlib
+
+import numpy as np
+import pytest
+
+from shearpiezo_ros.bag import parameters
+from shearpiezo_ros.bag.reader import open_bag
+from shearpiezo_ros.rig import loop as rig_loop
+from sim_node.loop_backend import SimulationBackend
+
+SHIPPED = pathlib.Path(__file__).resolve().parents[2] / 'data' / 'ppf_gain_step'
+# The shipped bag predates these sim_node parameters; the graph ran as at their defaults.
+SIM_ADDED_SINCE = {'daq_watchdog_periods': 1000, 'damping.zeta1': 0.0}
+COMPARED = {'/sensor/voltage': 'sensor_voltage_v', '/laser/tip_displacement': 'laser_m',
+            '/controller/actuator_command': 'command_v'}
+
+
+def logged_values(bag):
+    """{node: initial values} and the later changes, as the bag's parameter log holds them."""
+    found = parameters.changes(bag)
+    initial = {c.node.lstrip('/'): c.values for c in found if c.initial}
+    return initial, [c for c in found if not c.initial]
+
+
+def run_as_logged(bag, samples):
+    initial, later = logged_values(bag)
+    sim = {**SIM_ADDED_SINCE, **initial['sim_node']}
+    loop = rig_loop.RigLoop(SimulationBackend(sim, sim['sample_rate_hz']),
+                            {name: initial[name] for name in rig_loop.RIG_NODES})
+    rows = np.zeros((samples, len(rig_loop.COLUMNS)))
+    values = dict(initial['ppf_controller'])
+    for k in range(samples):
+        for change in later:
+            if change.stamp_ns == k * loop.period_ns:
+                values.update(change.values)
+                loop.inbox.put(('apply', change.node.lstrip('/'), dict(values)))
+        loop.step(rows[k])
+    return loop, rows
+
+
+def test_the_loop_computes_the_lockstep_graphs_samples_bit_for_bit():
+    bag = open_bag(SHIPPED)
+    recorded = {name: bag.scalars(name) for name in COMPARED}
+    samples = len(recorded['/sensor/voltage'].stamp_ns)
+    loop, rows = run_as_logged(bag, samples)
+    assert [k for k, node, _ in loop.changes] == [2345]  # 1.1725 s at 2 kHz, as logged
+    stamps = rows[:, rig_loop.COLUMN['stamp_ns']].astype(np.int64)
+    for name, column in COMPARED.items():
+        series = recorded[name]
+        assert np.array_equal(series.stamp_ns, stamps), name
+        assert np.array_equal(series.value, rows[:, rig_loop.COLUMN[column]],
+                              equal_nan=True), name
+    # the change acted: the command saturates at the controller's limit only after it
+    command = rows[:, rig_loop.COLUMN['command_v']]
+    assert np.abs(command[:2345]).max() < 200.0 == np.abs(command[2345:]).max()
+
+
+def test_the_rows_say_what_each_node_published():
+    bag = open_bag(SHIPPED)
+    _, rows = run_as_logged(bag, 200)
+    column = rig_loop.COLUMN
+    assert np.array_equal(rows[:, column['stamp_ns']], np.arange(200) * 500_000)
+    assert set(np.unique(rows[:, column['sensor_clipped']])) <= {0.0, 1.0}
+    assert np.all(np.abs(rows[:, column['applied_v']]) <= 200.0)
+
+
+@pytest.mark.parametrize('service, state', [('emergency_stop', 'ESTOP'), ('disarm', 'DISARMED')])
+def test_a_service_call_acts_at_the_next_period_and_ramps_to_zero(service, state):
+    bag = open_bag(SHIPPED)
+    loop, rows = run_as_logged(bag, 2400)  # the gain step made the command saturate
+    answers = []
+    loop.inbox.put(('call', service, lambda *answer: answers.append(answer)))
+    periods = rig_loop.ramp_to_zero(loop) if state == 'ESTOP' else None
+    row = np.zeros(len(rig_loop.COLUMNS))
+    while loop.driver.safety.applied_v != 0.0:
+        loop.step(row)
+    assert answers and answers[0][0] and loop.driver.safety.state.name == state
+    if periods is not None:  # at the slew limit: |V| / (slew / rate) periods, rounded up
+        held = abs(rows[-1, rig_loop.COLUMN['applied_v']])
+        assert periods <= np.ceil(held / (1e5 / 2000.0)) + 1
