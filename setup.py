@@ -12,12 +12,14 @@ NODES = {
     'ppf_controller': f'{PACKAGE}.nodes.ppf_controller',
     'bag_recorder': f'{PACKAGE}.nodes.bag_recorder',
     'bag_player': f'{PACKAGE}.nodes.bag_player',
+    'rig_loop': f'{PACKAGE}.cli.rig',
 }
 
 setup(
     name=PACKAGE,
     version='0.1.0',
     packages=[PACKAGE, f'{PACKAGE}.nodes', f'{PACKAGE}.cli', f'{PACKAGE}.experiments',
+              f'{PACKAGE}.rig',
               f'{PACKAGE}.bag', 'sim_node', 'sim_node.model'],
     data_files=[
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),

@@ -15,6 +15,7 @@ SUBCOMMANDS = {
     'demo': 'shearpiezo_ros.cli.demo',
     'experiment': 'shearpiezo_ros.cli.experiment',
     'bag': 'shearpiezo_ros.cli.bag',
+    'rig': 'shearpiezo_ros.cli.rig',
 }
 
 
@@ -43,21 +44,27 @@ def build_parser(names):
 
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
+    command = argv[0] if argv and argv[0] in SUBCOMMANDS else ''
+    wanted = [a for a in argv[:1] if a in SUBCOMMANDS] or list(SUBCOMMANDS)
+    return run_command(lambda: build_parser(wanted), argv, f'shearpiezo {command}')
+
+
+def run_command(parser_of, argv, prog):
+    """Parse ``argv`` with ``parser_of()`` and run the chosen function: an error with a
+    reason is one line naming ``prog`` and status 2, a stop signal one line."""
     # The simulated rig's discovery stays on this machine unless the user chose otherwise;
     # every node a tool starts inherits it.
     signals.keep_discovery_local()
     previous = signals.install()  # a stop signal is one line, never a traceback
-    command = argv[0] if argv and argv[0] in SUBCOMMANDS else ''
     try:
-        wanted = [a for a in argv[:1] if a in SUBCOMMANDS] or list(SUBCOMMANDS)
-        args = build_parser(wanted).parse_args(argv)
+        args = parser_of().parse_args(argv)
         return args.func(args)
     except (ValueError, FileNotFoundError) as error:
-        print(f'shearpiezo {command}: error: {error}', file=sys.stderr)
+        print(f'{prog}: error: {error}', file=sys.stderr)
         return 2
     except signals.Stopped as stopped:
         word = 'interrupted' if stopped.signum == signal.SIGINT else f'stopped by {stopped}'
-        print(f'shearpiezo {command}: {word}', file=sys.stderr)
+        print(f'{prog}: {word}', file=sys.stderr)
         return stopped.exit_code
     finally:
         signals.restore(previous)

@@ -1,233 +1,236 @@
 """rig_loop: the rig's closed loop in real time, the four rig nodes' cores called directly.
 
-The four rig nodes (sensor_acquisition, tip_laser, ppf_controller, actuator_driver) are
-built from the params file as in the graph, keep their names, parameters, services and
-diagnostics, and spin in a ROS thread; but no sample crosses a topic. The loop
-(:mod:`shearpiezo_ros.rig.loop`) runs in the main thread and steps the cores itself, paced to
-absolute deadlines; the nodes hand it accepted parameter changes and service calls through
-its inbox (taken at the next period, so a change acts from a stated sample, logged on
-/rig/parameter_log) and report the loop's cores on /diagnostics. The simulation backend
-steps sim_node's rig inside the loop. Every sample is kept in preallocated rows and written
-as a bag once the run is over, off the real-time path.
-
-The ROS thread shares the loop's process and so its interpreter lock: the switch interval
-is cut to :data:`SWITCH_INTERVAL_S` so that a ROS callback hands the lock over within a
-fraction of a period (the README's bench table gives the misses this costs). A ROS thread
-that stops answering (a callback that hangs) is noticed by its heartbeat: the loop latches
-an e-stop and ramps to 0 V within ``ros_timeout_s``.
+Two processes. The loop's own (:mod:`shearpiezo_ros.rig.loop_process`, no rclpy) steps the
+cores and the simulation backend once per period, paced to absolute deadlines. This one,
+the ROS side, builds the four rig nodes (sensor_acquisition, tip_laser, ppf_controller,
+actuator_driver) from the params file as the graph does: they keep their names,
+parameters, services and diagnostics, but no sample crosses a topic. Accepted parameter
+changes and service calls go to the loop through shared memory (:mod:`.rig.handoff`) and
+act from the loop's next period (the sample is logged on /rig/parameter_log); the nodes'
+diagnostics are the loop's cores'. Every sample is in shared rows; the latest one goes out
+on the per-sample topics every ``live_period_s``, and all of them into the bag once the run
+is over, off the real-time path. Each side watches the other's heartbeat: a dead or
+stopped ROS side makes the loop ramp to 0 V; a dead loop ends this side with an error.
 """
-import collections
-import json
+import itertools
+import subprocess
 import sys
-import threading
 import time
 
 import numpy as np
 import rclpy
 
 from shearpiezo_ros import topics
-from shearpiezo_ros.bag.store import parameter_event
-from shearpiezo_ros.nodes.common import RateMeter, make_executor
+from shearpiezo_ros.nodes.common import make_executor
 from shearpiezo_ros.nodes.graph_nodes import composed
-from shearpiezo_ros.ppf import SwitchedPPF
+from shearpiezo_ros.rig import handoff
 from shearpiezo_ros.rig import loop as rig_loop
-from shearpiezo_ros.rig.cores import ppf_status
-from sim_node.loop_backend import SimulationBackend
+from shearpiezo_ros.rig.handoff import LOOP_ALIVE_NS, ROS_ALIVE_NS, SAMPLES_DONE
 
-SWITCH_INTERVAL_S = 2e-5
-HEARTBEAT_S = 0.01  # the ROS thread says it is alive this often
+HEARTBEAT_S = 0.01  # this side says it is alive, and reads the loop's messages, this often
 CALL_TIMEOUT_S = 1.0  # a service call waits this long for the loop's answer
+LOOP_START_TIMEOUT_S = 60.0
+LOOP_SILENCE_S = 2.0  # a loop whose heartbeat is this old is dead
+LIVE_TOPICS = {topics.SENSOR_VOLTAGE: 'sensor_voltage_v', topics.TIP_LASER: 'laser_m',
+               topics.ACTUATOR_COMMAND: 'command_v', topics.ACTUATOR_APPLIED: 'applied_v'}
+
+
+class LoopFailed(RuntimeError):
+    """The loop's process ended without finishing its run."""
 
 
 class LoopLink:
-    """What the rig nodes call in loop mode (``RigNode.loop_link``)."""
+    """What the rig nodes call in loop mode (``RigNode.loop_link``), and what the loop's
+    process says back: answers, the samples changes acted from, diagnostics."""
 
-    def __init__(self, loop):
-        self.loop = loop
-        self._rates = collections.defaultdict(RateMeter)
-        self.alive_ns = time.monotonic_ns()
+    def __init__(self, shared, period_ns):
+        self.shared, self.period_ns = shared, period_ns
+        self.statuses = {}
+        self.started = self.done = self.failed = None
+        self.parameter_logs = {}  # node name -> ParameterLog of sample-stamped nodes
+        self.warnings = []
+        self._replies = {}
+        self._tokens = itertools.count()
 
     def apply(self, node, values):
         """An accepted change of ``node``: the loop applies it at its next period."""
         if node in ('ppf_controller', 'actuator_driver'):
-            self.loop.inbox.put(('apply', node, dict(values)))
+            self.shared.to_loop.put(('apply', node, dict(values)))
 
     def call(self, service):
         """A driver service, answered by the loop: (success, message)."""
-        answered, answer = threading.Event(), []
-
-        def reply(success, message):
-            answer.append((success, message))
-            answered.set()
-        self.loop.inbox.put(('call', service, reply))
-        if not answered.wait(CALL_TIMEOUT_S):
-            return False, f'the rig loop did not answer within {CALL_TIMEOUT_S:g} s'
-        return answer[0]
+        token = next(self._tokens)
+        if not self.shared.to_loop.put(('call', service, token)):
+            return False, 'the rig loop is not taking calls (its inbox is full)'
+        deadline = time.monotonic() + CALL_TIMEOUT_S
+        while token not in self._replies and time.monotonic() < deadline:
+            self.pump()
+            time.sleep(0.0005)
+        return self._replies.pop(token, (False, f'the rig loop did not answer within '
+                                                f'{CALL_TIMEOUT_S:g} s'))
 
     def status(self, node):
-        """``node``'s diagnostics, of the loop's cores."""
-        rate = self._rates[node]
-        rate.count = self.loop.k
-        rate_hz = rate.rate_hz()
-        loop = self.loop
-        if node == 'ppf_controller':
-            return ppf_status(loop.ppf, rate_hz)
-        core = {'sensor_acquisition': loop.acquisition, 'tip_laser': loop.laser,
-                'actuator_driver': loop.driver}[node]
-        return core.status(rate_hz)
+        """``node``'s diagnostics, of the loop's cores (the latest the loop sent)."""
+        return self.statuses.get(node, (1, 'waiting for the rig loop', {}))
 
-
-class RosThread:
-    """The rig nodes spun in a thread beside the loop, with a heartbeat the loop watches
-    and the sample each accepted ppf_controller change acted from put on its log."""
-
-    def __init__(self, nodes, host, link, period_ns):
-        self.link, self.period_ns = link, period_ns
-        self.executor = make_executor(nodes[0].get_parameter('executor').value)
-        for node in nodes:
-            node.loop_link = link
-            self.executor.add_node(node)
-        self.executor.add_node(host.node)
-        self._logged = 0
-        self._ppf = next(n for n in nodes if n.get_name() == 'ppf_controller')
-        host.node.create_timer(HEARTBEAT_S, self._beat)
-        self._stop = threading.Event()
-        self.thread = threading.Thread(target=self._spin, name='ros', daemon=True)
-
-    def _beat(self):
-        self.link.alive_ns = time.monotonic_ns()
-        changes = self.link.loop.changes
-        while self._logged < len(changes):
-            k, node, _ = changes[self._logged]
-            self._logged += 1
-            if node == 'ppf_controller':
-                self._ppf.parameter_log.at_sample(k * self.period_ns)
-
-    def _spin(self):
-        while not self._stop.is_set() and rclpy.ok():
-            self.executor.spin_once(timeout_sec=0.05)
-
-    def start(self):
-        self.thread.start()
-
-    def stop(self):
-        self._beat()
-        self._stop.set()
-        self.thread.join(timeout=5.0)
-        self.executor.shutdown(timeout_sec=1.0)
+    def pump(self):
+        """Take what the loop sent."""
+        for message in self.shared.from_loop.take():
+            kind = message[0]
+            if kind == 'reply':
+                self._replies[message[1]] = (message[2], message[3])
+            elif kind == 'acted' and message[2] in self.parameter_logs:
+                self.parameter_logs[message[2]].at_sample(message[1] * self.period_ns)
+            elif kind == 'status':
+                self.statuses = message[1]
+            elif kind == 'warning':
+                self.warnings.append(message[1])
+                print(f'rig_loop: warning: {message[1]}', file=sys.stderr)
+            else:
+                setattr(self, kind, message[1])  # started, done, failed
 
 
 class Host:
-    """The ROS side's own node: keeps /rig/parameter_log for the bag, and publishes the
-    loop's latest sample on the per-sample topics every ``live_decimation`` samples."""
+    """This side's own node: its heartbeat, the loop's messages, /rig/parameter_log kept
+    for the bag, and the latest sample on the per-sample topics every ``live_period_s``."""
 
-    def __init__(self, loop, live_period_s):
+    def __init__(self, link, live_period_s):
+        self.link, self.shared = link, link.shared
         self.node = rclpy.create_node('rig_loop')
-        self.loop, self.events = loop, []
+        self.events = []
         self.node.create_subscription(topics.PARAMETER_LOG.type, topics.PARAMETER_LOG.name,
                                       self._keep, topics.PARAMETER_LOG.qos, raw=True)
-        self._live = {t: topics.ScalarPublisher(self.node.create_publisher(t.type, t.name,
-                                                                           t.qos))
-                      for t in LIVE_TOPICS}
-        self.rows = None
+        self.node.create_timer(HEARTBEAT_S, self.beat)
         if live_period_s:
+            self._live = {t: topics.ScalarPublisher(self.node.create_publisher(
+                t.type, t.name, t.qos)) for t in LIVE_TOPICS}
             self.node.create_timer(live_period_s, self._publish_latest)
 
+    def beat(self):
+        self.shared.words[ROS_ALIVE_NS] = time.monotonic_ns()
+        self.link.pump()
+
     def _keep(self, data):
-        sec, nanosec = int.from_bytes(data[4:8], 'little'), int.from_bytes(data[8:12], 'little')
-        self.events.append((sec * 1_000_000_000 + nanosec, bytes(data)))
+        sec, nanosec = np.frombuffer(bytes(data[4:12]), '<i4')
+        self.events.append((int(sec) * 1_000_000_000 + int(nanosec), bytes(data)))
 
     def _publish_latest(self):
-        k = self.loop.k
-        if self.rows is None or not 0 < k <= len(self.rows):
+        done = int(self.shared.words[SAMPLES_DONE])
+        if not 0 < done <= self.shared.samples:
             return
-        row = self.rows[k - 1]
+        row = self.shared.rows[done - 1]
         stamp = int(row[rig_loop.COLUMN['stamp_ns']])
         for topic, column in LIVE_TOPICS.items():
             self._live[topic].publish(float(row[rig_loop.COLUMN[column]]), stamp)
 
 
-LIVE_TOPICS = {topics.SENSOR_VOLTAGE: 'sensor_voltage_v', topics.TIP_LASER: 'laser_m',
-               topics.ACTUATOR_COMMAND: 'command_v', topics.ACTUATOR_APPLIED: 'applied_v'}
-
-
-def run(config, rate_hz, duration_s, record=None, pace=True, ros_timeout_s=0.5,
+def run(config, rate_hz, duration_s, record=None, pace=True, ros_timeout_s=1.0,
         live_period_s=0.05, scheduling=None, overwrite=False):
-    """Build the rig nodes from the params file ``config`` at ``rate_hz``, run the loop
-    for ``duration_s`` [s] (paced, or as fast as possible), ramp to 0 V, write the bag to
-    ``record`` (a new directory, or None) and return the run's summary (a dict)."""
-    from shearpiezo_ros.rig.pacing import Pacer
-    from shearpiezo_ros.rig.scheduling import apply_scheduling
+    """Build the rig nodes from the params file ``config`` at ``rate_hz``, run the loop in
+    its own process for ``duration_s`` [s] (paced, or as fast as possible), write the bag
+    to ``record`` (a new directory, or None) and return the run's summary (a dict).
+    A stop signal ends the run early: the loop ramps to 0 V and the bag holds the samples
+    run so far (``summary['ended']`` says so)."""
+    from shearpiezo_ros import signals
     samples = round(duration_s * rate_hz)
-    with composed(config, sim_overrides={'lockstep': True},
-                  ros_args=['-p', f'sample_rate_hz:={float(rate_hz)}']) as nodes:
-        by_name = {node.get_name(): node for node in nodes}
-        sim = by_name.pop('sim_node')
-        values = {name: by_name[name].values() for name in rig_loop.RIG_NODES}
-        sim_values = sim.values()
-        sim.destroy_node()  # its rig is stepped by the loop
-        loop = rig_loop.RigLoop(SimulationBackend(sim_values, rate_hz), values)
-        link = LoopLink(loop)
-        host = Host(loop, live_period_s)
-        ros = RosThread(list(by_name.values()), host, link, loop.period_ns)
-        rows = np.zeros((samples, len(rig_loop.COLUMNS)))
-        host.rows = rows
-        granted = apply_scheduling(**(scheduling or {}))
-        watch = _heartbeat_watch(loop, link, ros_timeout_s)
-        ros.start()
-        started = time.monotonic()
-        cpu = time.process_time()
-        rig_loop.run(loop, samples, Pacer(rate_hz) if pace else None, rows, watch)
-        wall_s, cpu_s = time.monotonic() - started, time.process_time() - cpu
-        ramp = rig_loop.ramp_to_zero(loop)
-        loop.backend.close()
-        ros.stop()
-        counts = None
-        if record is not None:
-            counts = write_bag(record, rows, sim_values['clock_decimation'], host.events,
-                               overwrite)
-        host.node.destroy_node()
-    return summary(rows, loop, rate_hz, wall_s, cpu_s, pace, ramp, record, counts,
-                   granted)
+    shared = handoff.Shared.create(samples)
+    process = None
+    try:
+        with composed(config, ros_args=['-p', f'sample_rate_hz:={float(rate_hz)}']) as nodes:
+            by_name = {node.get_name(): node for node in nodes}
+            sim = by_name.pop('sim_node')
+            start = {'rate_hz': float(rate_hz), 'pace': pace, 'ros_timeout_s': ros_timeout_s,
+                     'scheduling': scheduling or {}, 'sim_values': sim.values(),
+                     'values': {name: by_name[name].values() for name in rig_loop.RIG_NODES}}
+            clock_decimation = sim.values()['clock_decimation']
+            sim.destroy_node()  # its rig is stepped inside the loop
+            link = LoopLink(shared, round(1e9 / rate_hz))
+            host = Host(link, live_period_s)
+            executor = make_executor(nodes[0].get_parameter('executor').value)
+            for node in by_name.values():
+                node.loop_link = link
+                if node.SAMPLE_STAMPED_PARAMETERS:
+                    link.parameter_logs[node.get_name()] = node.parameter_log
+                executor.add_node(node)
+            executor.add_node(host.node)
+            host.beat()
+            process = subprocess.Popen([sys.executable, '-m', 'shearpiezo_ros.rig.loop_process',
+                                        shared.name, str(samples)])
+            shared.to_loop.put(('start', start))
+            stops = []
+            previous = signals.install(lambda signum, _frame: stops.append(signum))
+            try:
+                _spin_until_done(executor, link, process, shared, stops)
+            finally:
+                signals.restore(previous)
+            host.beat()
+            done = int(shared.words[SAMPLES_DONE])
+            rows = shared.rows[:done]
+            counts = None
+            if record is not None:
+                from shearpiezo_ros.rig.recording import write_loop_bag
+                counts = write_loop_bag(record, rows, clock_decimation, sorted(host.events),
+                                        overwrite)
+            result = summary(rows, link, rate_hz, pace, record, counts, samples, stops)
+            executor.shutdown(timeout_sec=1.0)
+            host.node.destroy_node()
+    finally:
+        if process is not None and process.poll() is None:
+            process.kill()
+            process.wait()
+        shared.close()
+    return result
 
 
-def _heartbeat_watch(loop, link, timeout_s):
-    """Before each period: a ROS thread silent for ``timeout_s`` latches the e-stop."""
-    timeout_ns, latched = round(timeout_s * 1e9), []
+def _spin_until_done(executor, link, process, shared, stops):
+    """Spin the nodes until the loop is done; a stop signal asks it to end early."""
+    asked_stop = False
+    begun = time.monotonic()
+    while link.done is None:
+        executor.spin_once(timeout_sec=HEARTBEAT_S)
+        if stops and not asked_stop:
+            asked_stop = shared.to_loop.put(('stop',))
+        if link.failed is not None:
+            raise LoopFailed(f'the rig loop failed: {link.failed}')
+        exited = process.poll()
+        link.pump()
+        if link.done is None and exited is not None:
+            raise LoopFailed(f'the rig loop exited with status {exited} at sample '
+                             f'{int(shared.words[SAMPLES_DONE])}')
+        alive_ns = int(shared.words[LOOP_ALIVE_NS])
+        if link.started is None and time.monotonic() - begun > LOOP_START_TIMEOUT_S:
+            raise LoopFailed(f'the rig loop did not start within {LOOP_START_TIMEOUT_S:g} s')
+        if link.started is not None and alive_ns and \
+                time.monotonic_ns() - alive_ns > LOOP_SILENCE_S * 1e9:
+            raise LoopFailed(f'the rig loop has not run a period for {LOOP_SILENCE_S:g} s '
+                             f'(at sample {int(shared.words[SAMPLES_DONE])})')
 
-    def watch():
-        if not latched and time.monotonic_ns() - link.alive_ns > timeout_ns:
-            latched.append(True)
-            loop.driver.core.fault(f'the ROS thread has not answered for {timeout_s:g} s')
-    return watch
 
-
-def write_bag(path, rows, clock_decimation, events, overwrite):
-    from shearpiezo_ros.rig.recording import write_loop_bag
-    return write_loop_bag(path, rows, clock_decimation, sorted(events), overwrite)
-
-
-def summary(rows, loop, rate_hz, wall_s, cpu_s, paced, ramp, record, counts, granted):
+def summary(rows, link, rate_hz, paced, record, counts, samples, stops):
     """The run's figures (what ``shearpiezo rig loop --json`` prints)."""
-    period_ns = loop.period_ns
+    done = link.done
+    period_ns = round(1e9 / rate_hz)
     late = rows[:, rig_loop.COLUMN['wake_late_ns']]
     written = late + rows[:, rig_loop.COLUMN['write_latency_ns']]
     misses = rig_loop.misses(rows, period_ns) if paced else 0
     return {
-        'rate_hz': rate_hz, 'samples': len(rows), 'paced': paced,
+        'rate_hz': rate_hz, 'samples': len(rows), 'samples_asked': samples, 'paced': paced,
+        'ended': 'duration' if len(rows) == samples else 'stopped',
         'deadline_misses': misses, 'miss_fraction': misses / max(len(rows), 1),
-        'wake_late_us': _percentiles_us(late), 'write_latency_us': _percentiles_us(written),
-        'wall_s': wall_s, 'samples_per_s': len(rows) / max(wall_s, 1e-9),
-        'loop_cpu_fraction': cpu_s / max(wall_s, 1e-9),
-        'ramp_to_zero_periods': ramp, 'parameter_changes': [
-            {'sample': k, 'node': node} for k, node, _ in loop.changes],
-        'driver_state': loop.driver.safety.state.name,
+        'wake_late_us': percentiles_us(late), 'write_latency_us': percentiles_us(written),
+        'wall_s': done['wall_s'], 'samples_per_s': len(rows) / max(done['wall_s'], 1e-9),
+        'loop_cpu_fraction': done['cpu_s'] / max(done['wall_s'], 1e-9),
+        'ramp_to_zero_periods': done['ramp_to_zero_periods'],
+        'driver_state': done['driver_state'], 'ros_side_lost': done['ros_lost'],
+        'parameter_changes': [{'sample': k, 'node': node} for k, node in done['changes']],
         'bag': None if record is None else str(record), 'bag_messages': counts,
-        'scheduling': granted.as_dict(),
+        'scheduling': link.started, 'warnings': link.warnings,
+        'stop_signal': stops[0] if stops else None,
     }
 
 
-def _percentiles_us(values_ns):
+def percentiles_us(values_ns):
+    """{p50, p99, max} [us] of ``values_ns`` (None each when empty)."""
     if not len(values_ns):
         return {'p50': None, 'p99': None, 'max': None}
     p50, p99, top = np.percentile(values_ns, [50, 99, 100]) / 1e3

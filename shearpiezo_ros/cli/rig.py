@@ -1,0 +1,135 @@
+"""``shearpiezo rig loop``: the rig's closed loop in real time (see
+:mod:`shearpiezo_ros.nodes.rig_loop`); also the ``rig_loop`` executable (``ros2 run``)."""
+import argparse
+import json
+import math
+import sys
+
+from shearpiezo_ros import paths
+
+DEFAULT_RATE_HZ = 10000.0  # the paper's rig (cRIO-9039)
+MAX_SAMPLES = 6_000_000  # every sample is held in memory until the bag is written (576 MB)
+MAX_MISS_FRACTION = 0.01  # above this the run was not real time, and is said so
+
+
+def register(subparsers):
+    parser = subparsers.add_parser('rig', help='the rig loop: the cores in real time')
+    verbs = parser.add_subparsers(dest='verb', required=True)
+    add_options(verbs.add_parser('loop', help='run the closed loop in real time, the four '
+                                 'rig nodes\' cores called directly'))
+
+
+def add_options(parser):
+    parser.add_argument('--config', default=None, help='ROS parameter file (default: the '
+                        'package\'s config/sim_rig.yaml)')
+    parser.add_argument('--rate-hz', type=_positive('Hz', 100000.0), default=DEFAULT_RATE_HZ,
+                        help='loop rate [Hz], every node\'s sample_rate_hz (default %(default)g)')
+    parser.add_argument('--duration', type=_positive('s'), default=10.0,
+                        help='run time [s] (default %(default)g); Ctrl-C ends it early')
+    parser.add_argument('--record', metavar='DIR', default=None,
+                        help='write every sample to a new bag DIR once the run is over')
+    parser.add_argument('--overwrite', action='store_true',
+                        help='replace an existing bag at DIR')
+    parser.add_argument('--as-fast-as-possible', dest='pace', action='store_false',
+                        help='no pacing: as fast as the cores run (simulation only)')
+    parser.add_argument('--fifo-priority', type=int, default=None, metavar='P',
+                        help='run the loop SCHED_FIFO at priority P (1-99; refused without '
+                             'CAP_SYS_NICE or an rtprio limit, which is said)')
+    parser.add_argument('--lock-memory', action='store_true',
+                        help='mlockall the loop\'s memory (refusal is said)')
+    parser.add_argument('--cpus', type=_cpus, default=None, metavar='LIST',
+                        help='pin the loop to these CPUs, e.g. 1 or 0,1 (refusal is said)')
+    parser.add_argument('--ros-timeout', type=_positive('s', 60.0), default=1.0,
+                        help='the loop ramps to 0 V when the ROS side is silent this long '
+                             '[s] (default %(default)g)')
+    parser.add_argument('--live-period', type=_non_negative('s'), default=0.05,
+                        help='publish the latest sample on the per-sample topics this '
+                             'often [s], 0 = never (default %(default)g)')
+    parser.add_argument('--json', action='store_true', help='print the summary as one JSON '
+                        'object')
+    parser.set_defaults(func=run_loop)
+
+
+def _positive(unit, top=math.inf):
+    def parse(text):
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"'{text}' is not a number of {unit}") from None
+        if not (math.isfinite(value) and 0 < value <= top):
+            raise argparse.ArgumentTypeError(f'must be > 0 and <= {top:g} {unit}, got {text}')
+        return value
+    return parse
+
+
+def _non_negative(unit):
+    def parse(text):
+        value = _positive(unit)(text) if text.strip() not in ('0', '0.0') else 0.0
+        return value
+    return parse
+
+
+def _cpus(text):
+    try:
+        cpus = {int(part) for part in text.split(',')}
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a comma-separated list of CPU "
+                                         'numbers') from None
+    if not cpus or min(cpus) < 0:
+        raise argparse.ArgumentTypeError(f"'{text}': CPU numbers are >= 0")
+    return sorted(cpus)
+
+
+def run_loop(args):
+    from shearpiezo_ros.nodes import rig_loop
+    samples = round(args.rate_hz * args.duration)
+    if samples > MAX_SAMPLES:
+        raise ValueError(f'--duration {args.duration:g} s at {args.rate_hz:g} Hz is {samples} '
+                         f'samples; at most {MAX_SAMPLES} are held until the bag is written')
+    if samples < 1:
+        raise ValueError(f'--duration {args.duration:g} s at {args.rate_hz:g} Hz is no sample')
+    config = paths.config_path('sim_rig.yaml') if args.config is None else args.config
+    scheduling = {'fifo_priority': args.fifo_priority, 'lock_memory': args.lock_memory,
+                  'cpus': args.cpus}
+    result = rig_loop.run(config, args.rate_hz, args.duration, args.record, args.pace,
+                          args.ros_timeout, args.live_period, scheduling, args.overwrite)
+    print(json.dumps(result) if args.json else describe(result))
+    if result['paced'] and result['miss_fraction'] > MAX_MISS_FRACTION:
+        print(f'rig loop: NOT REAL TIME: {result["deadline_misses"]} of {result["samples"]} '
+              f'deadlines missed ({100 * result["miss_fraction"]:.2f} %, more than '
+              f'{100 * MAX_MISS_FRACTION:g} %)', file=sys.stderr)
+    return 130 if result['stop_signal'] else 0
+
+
+def describe(result):
+    """The summary in a few lines."""
+    lines = [f'rig loop: {result["samples"]} samples at {result["rate_hz"]:g} Hz in '
+             f'{result["wall_s"]:.3f} s ({result["samples_per_s"]:.0f} samples/s'
+             f'{"" if result["paced"] else ", as fast as possible"})']
+    if result['paced']:
+        late, write = result['wake_late_us'], result['write_latency_us']
+        lines.append(f'  deadline misses {result["deadline_misses"]} '
+                     f'({100 * result["miss_fraction"]:.3f} %); wake-up late p50 '
+                     f'{late["p50"]:.1f} us, p99 {late["p99"]:.1f} us, max {late["max"]:.1f} us;'
+                     f' write after period start p99 {write["p99"]:.1f} us')
+    lines.append(f'  loop CPU {100 * result["loop_cpu_fraction"]:.0f} %; driver '
+                 f'{result["driver_state"]}, at 0 V {result["ramp_to_zero_periods"]} periods '
+                 'after the run')
+    for change in result['parameter_changes']:
+        lines.append(f'  {change["node"]}: a change acted from sample {change["sample"]}')
+    if result['ended'] == 'stopped':
+        lines.append(f'  stopped early: {result["samples"]} of {result["samples_asked"]} '
+                     'samples')
+    if result['bag']:
+        lines.append(f'  bag {result["bag"]}: {sum(result["bag_messages"].values())} messages')
+    return '\n'.join(lines)
+
+
+def main(argv=None):
+    """The ``rig_loop`` executable: ``shearpiezo rig loop`` by another name."""
+    from shearpiezo_ros.cli.main import OneLineParser, run_command
+    def parser_of():
+        parser = OneLineParser(prog='rig_loop', description=__doc__)
+        add_options(parser)
+        return parser
+    return run_command(parser_of, sys.argv[1:] if argv is None else argv, 'rig_loop')
