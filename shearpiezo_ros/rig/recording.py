@@ -28,19 +28,19 @@ def write_loop_bag(path, rows, clock_decimation, parameter_events, overwrite=Fal
     at ``path``; ``parameter_events``: (stamp [ns], serialized ParameterEvent) pairs of
     /rig/parameter_log. Returns the message count per topic."""
     stamps = rows[:, COLUMN['stamp_ns']].astype(np.int64)
+    ticks = stamps[::clock_decimation]
+    blocks = [(topics.SAMPLE_CLOCK, stamps, cdr.pack_clocks(stamps)),
+              (topics.CLOCK, ticks, cdr.pack_clocks(ticks))]
+    for topic, (value, flag) in SCALAR_COLUMNS.items():
+        flags = 0.0 if flag is None else rows[:, COLUMN[flag]]
+        blocks.append((topic, stamps, cdr.pack_scalars(stamps, rows[:, COLUMN[value]], flags)))
     with BlockBagWriter(path, overwrite=overwrite) as writer:
-        def add(topic):
-            return writer.add_topic(topic.name, msgtype_of(topic.type), [qos_of(topic.qos)])
-
-        writer.write_block(add(topics.SAMPLE_CLOCK), stamps, cdr.pack_clocks(stamps))
-        ticks = stamps[::clock_decimation]
-        writer.write_block(add(topics.CLOCK), ticks, cdr.pack_clocks(ticks))
-        for topic, (value, flag) in SCALAR_COLUMNS.items():
-            flags = np.zeros(len(rows)) if flag is None else rows[:, COLUMN[flag]]
-            writer.write_block(add(topic), stamps,
-                               cdr.pack_scalars(stamps, rows[:, COLUMN[value]], flags))
-        log = add(topics.PARAMETER_LOG)
+        for topic, times, records in blocks:
+            handle = writer.add_topic(topic.name, msgtype_of(topic.type), [qos_of(topic.qos)],
+                                      size=records.shape[1])
+            writer.write_block(handle, times, records)
+        log = writer.add_topic(topics.PARAMETER_LOG.name, msgtype_of(topics.PARAMETER_LOG.type),
+                               [qos_of(topics.PARAMETER_LOG.qos)])
         for stamp_ns, data in parameter_events:
             writer.write(log, stamp_ns, data)
-        writer.close()
-        return dict(writer.counts)
+    return dict(writer.counts)
