@@ -47,7 +47,7 @@ def add_options(parser):
                              'often [s], 0 = never (default %(default)g)')
     parser.add_argument('--json', action='store_true', help='print the summary as one JSON '
                         'object')
-    parser.set_defaults(func=run_loop)
+    parser.set_defaults(func=run_loop, prog=parser.prog)
 
 
 def _positive(unit, top=math.inf):
@@ -91,13 +91,22 @@ def run_loop(args):
     config = paths.config_path('sim_rig.yaml') if args.config is None else args.config
     scheduling = {'fifo_priority': args.fifo_priority, 'lock_memory': args.lock_memory,
                   'cpus': args.cpus}
-    result = rig_loop.run(config, args.rate_hz, args.duration, args.record, args.pace,
-                          args.ros_timeout, args.live_period, scheduling, args.overwrite)
-    print(json.dumps(result) if args.json else describe(result))
+    try:
+        result = rig_loop.run(config, args.rate_hz, args.duration, args.record, args.pace,
+                              args.ros_timeout, args.live_period, scheduling, args.overwrite)
+    except rig_loop.LoopFailed as failed:
+        kept = f'; the samples run are in {failed.bag}' if getattr(failed, 'bag', None) else ''
+        print(f'{args.prog}: error: {failed}{kept}', file=sys.stderr)
+        return 1
+    print(json.dumps(result) if args.json else describe(result), flush=True)
     if result['paced'] and result['miss_fraction'] > MAX_MISS_FRACTION:
-        print(f'rig loop: NOT REAL TIME: {result["deadline_misses"]} of {result["samples"]} '
-              f'deadlines missed ({100 * result["miss_fraction"]:.2f} %, more than '
-              f'{100 * MAX_MISS_FRACTION:g} %)', file=sys.stderr)
+        print(f'{args.prog}: NOT REAL TIME: {result["deadline_misses"]} of '
+              f'{result["samples"]} deadlines missed ({100 * result["miss_fraction"]:.2f} %, '
+              f'more than {100 * MAX_MISS_FRACTION:g} %)', file=sys.stderr)
+    if result['ended'] == 'ROS side lost':
+        print(f'{args.prog}: the ROS side was silent for {args.ros_timeout:g} s: the loop '
+              'ramped to 0 V and ended the run', file=sys.stderr)
+        return 3
     return 130 if result['stop_signal'] else 0
 
 

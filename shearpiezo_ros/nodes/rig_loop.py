@@ -13,6 +13,7 @@ is over, off the real-time path. Each side watches the other's heartbeat: a dead
 stopped ROS side makes the loop ramp to 0 V; a dead loop ends this side with an error.
 """
 import itertools
+import math
 import subprocess
 import sys
 import time
@@ -161,17 +162,15 @@ def run(config, rate_hz, duration_s, record=None, pace=True, ros_timeout_s=1.0,
             previous = signals.install(lambda signum, _frame: stops.append(signum))
             try:
                 _spin_until_done(executor, link, process, shared, stops)
+            except LoopFailed as failed:  # what the loop ran is kept before it is said
+                failed.bag = finish(shared, link, host, record, overwrite, clock_decimation,
+                                    rate_hz, pace, samples, stops)['bag']
+                raise
             finally:
                 signals.restore(previous)
             host.beat()
-            done = int(shared.words[SAMPLES_DONE])
-            rows = shared.rows[:done]
-            counts = None
-            if record is not None:
-                from shearpiezo_ros.rig.recording import write_loop_bag
-                counts = write_loop_bag(record, rows, clock_decimation, sorted(host.events),
-                                        overwrite)
-            result = summary(rows, link, rate_hz, pace, record, counts, samples, stops)
+            result = finish(shared, link, host, record, overwrite, clock_decimation, rate_hz,
+                            pace, samples, stops)
             executor.shutdown(timeout_sec=1.0)
             host.node.destroy_node()
     finally:
@@ -180,6 +179,18 @@ def run(config, rate_hz, duration_s, record=None, pace=True, ros_timeout_s=1.0,
             process.wait()
         shared.close()
     return result
+
+
+def finish(shared, link, host, record, overwrite, clock_decimation, rate_hz, pace, samples,
+           stops):
+    """Write the samples run so far to the bag (if asked) and summarise the run."""
+    rows = shared.rows[:int(shared.words[SAMPLES_DONE])]
+    counts = None
+    if record is not None:
+        from shearpiezo_ros.rig.recording import write_loop_bag
+        counts = write_loop_bag(record, rows, clock_decimation, sorted(host.events),
+                                overwrite)
+    return summary(rows, link, rate_hz, pace, record, counts, samples, stops)
 
 
 def _spin_until_done(executor, link, process, shared, stops):
@@ -208,14 +219,16 @@ def _spin_until_done(executor, link, process, shared, stops):
 
 def summary(rows, link, rate_hz, paced, record, counts, samples, stops):
     """The run's figures (what ``shearpiezo rig loop --json`` prints)."""
-    done = link.done
+    done = link.done or {'wall_s': math.nan, 'cpu_s': math.nan, 'ramp_to_zero_periods': None,
+                         'driver_state': None, 'ros_lost': None, 'changes': []}
     period_ns = round(1e9 / rate_hz)
     late = rows[:, rig_loop.COLUMN['wake_late_ns']]
     written = late + rows[:, rig_loop.COLUMN['write_latency_ns']]
     misses = rig_loop.misses(rows, period_ns) if paced else 0
     return {
         'rate_hz': rate_hz, 'samples': len(rows), 'samples_asked': samples, 'paced': paced,
-        'ended': 'duration' if len(rows) == samples else 'stopped',
+        'ended': ('loop died' if link.done is None else 'duration' if len(rows) == samples
+                  else 'ROS side lost' if done['ros_lost'] is not None else 'stopped'),
         'deadline_misses': misses, 'miss_fraction': misses / max(len(rows), 1),
         'wake_late_us': percentiles_us(late), 'write_latency_us': percentiles_us(written),
         'wall_s': done['wall_s'], 'samples_per_s': len(rows) / max(done['wall_s'], 1e-9),

@@ -15,6 +15,7 @@ import time
 
 from shearpiezo_ros.rig import handoff
 from shearpiezo_ros.rig import loop as rig_loop
+from shearpiezo_ros.rig.cores import ppf_status
 from shearpiezo_ros.rig.handoff import LOOP_ALIVE_NS, ROS_ALIVE_NS, SAMPLES_DONE
 
 START_TIMEOUT_S = 60.0
@@ -57,7 +58,7 @@ class Watch:
         self.timeout_ns = round(ros_timeout_s * 1e9)
         self.status_periods = max(1, round(STATUS_PERIOD_S * rate_hz))
         self.rate_hz = rate_hz
-        self.ros_lost = False
+        self.ros_lost = None  #: the sample at which the ROS side was found silent
         self._reported = 0
         self._next_status = 0
 
@@ -66,8 +67,11 @@ class Watch:
         now = time.monotonic_ns()
         words[LOOP_ALIVE_NS] = now
         words[SAMPLES_DONE] = loop.k
-        if not self.ros_lost and now - words[ROS_ALIVE_NS] > self.timeout_ns:
-            self.ros_lost = True
+        if self.ros_lost is not None:
+            if loop.driver.safety.applied_v == 0.0:
+                raise EndRun  # at 0 V: a loop nobody supervises does not go on
+        elif now - words[ROS_ALIVE_NS] > self.timeout_ns:
+            self.ros_lost = loop.k
             loop.driver.core.fault(f'the ROS side has not answered for '
                                    f'{self.timeout_ns * 1e-9:g} s')
         if len(loop.changes) > self._reported:
@@ -83,7 +87,6 @@ class Watch:
 
 def statuses(loop, rate_hz):
     """{node: (level, message, values)} of the loop's cores; rate_hz: the loop's rate."""
-    from shearpiezo_ros.rig.cores import ppf_status
     return {'sensor_acquisition': loop.acquisition.status(rate_hz),
             'tip_laser': loop.laser.status(rate_hz),
             'ppf_controller': ppf_status(loop.ppf, rate_hz),
@@ -127,6 +130,8 @@ def run(shared, config):
     loop.backend.close()
     return {'wall_s': wall_s, 'cpu_s': cpu_s, 'ramp_to_zero_periods': ramp,
             'driver_state': loop.driver.safety.state.name, 'ros_lost': watch.ros_lost,
+            'ros_lost_to_zero_periods': None if watch.ros_lost is None else
+            loop.k - ramp - watch.ros_lost,
             'changes': [(k, node) for k, node, _ in loop.changes],
             'final_status': statuses(loop, rate_hz)}
 
@@ -136,12 +141,18 @@ def main(argv=None):
     name, samples = (sys.argv[1:] if argv is None else argv)
     shared = handoff.Shared.attach(name, int(samples))
     try:
-        shared.from_loop.put(('done', run(shared, wait_for_start(shared))))
+        done = run(shared, wait_for_start(shared))
+        shared.from_loop.put(('done', done))
     except Exception as error:  # the ROS side says it, in one line
         shared.from_loop.put(('failed', f'{type(error).__name__}: {error}'))
         raise SystemExit(2) from None
     finally:
         shared.close()
+    if done['ros_lost'] is not None:  # said here too: the ROS side may be dead
+        print(f'rig_loop: the ROS side was silent at sample {done["ros_lost"]}: ramped to '
+              f'0 V in {done["ros_lost_to_zero_periods"]} periods, run ended',
+              file=sys.stderr)
+        raise SystemExit(3)
 
 
 if __name__ == '__main__':
