@@ -11,15 +11,12 @@ import numpy as np
 import yaml
 from rosbags.rosbag2 import Reader, ReaderError
 
+from shearpiezo_ros import cdr
 from shearpiezo_ros.bag import BagError, mcap_index, mcap_scan
 from shearpiezo_ros.bag.store import TYPESTORE
 
 SCALAR_TYPE = 'geometry_msgs/msg/Vector3Stamped'
 CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
-# A Vector3Stamped with an empty frame_id, as the rig's nodes write it (``cdr``): 44 bytes.
-_SCALAR_DTYPE = np.dtype([('cdr', '<u2'), ('options', '<u2'), ('sec', '<i4'),
-                          ('nanosec', '<u4'), ('frame_length', '<u4'), ('frame', 'V4'),
-                          ('x', '<f8'), ('y', '<f8'), ('z', '<f8')])
 _READ_ERRORS = (ReaderError, ValueError, KeyError, IndexError, EOFError, OSError,
                 struct.error, AssertionError)
 
@@ -108,8 +105,8 @@ class Bag:
         index = self._index()
         if index is not None:
             try:
-                return {name: _scalar_rows(index.fixed_size(name, _SCALAR_DTYPE.itemsize)[1])
-                        for name in names}
+                size = cdr.SCALAR_DTYPE.itemsize
+                return {name: _scalar_rows(index.fixed_size(name, size)[1]) for name in names}
             except mcap_index.Unsupported:
                 pass  # another layout: rosbags below, and the general decoder
         return {name: _scalars([data for _, data in rows])
@@ -149,9 +146,9 @@ class Bag:
 def _scalars(blobs):
     """Scalars from serialized Vector3Stamped messages: vectorised for the rig's own
     layout (empty frame_id, little-endian), message by message otherwise."""
-    if all(len(b) == _SCALAR_DTYPE.itemsize for b in blobs):
+    if all(len(b) == cdr.SCALAR_DTYPE.itemsize for b in blobs):
         rows = np.frombuffer(b''.join(blobs), dtype=np.uint8).reshape(
-            len(blobs), _SCALAR_DTYPE.itemsize)
+            len(blobs), cdr.SCALAR_DTYPE.itemsize)
         try:
             return _scalar_rows(rows)
         except mcap_index.Unsupported:
@@ -166,8 +163,8 @@ def _scalars(blobs):
 def _scalar_rows(rows):
     """Scalars from an (n, 44) uint8 array of serialized Vector3Stamped messages in the rig's
     layout (little-endian CDR, empty frame_id); Unsupported if any is not."""
-    rows = np.ascontiguousarray(rows).view(_SCALAR_DTYPE).reshape(-1)
-    if not (np.all(rows['cdr'] == 0x0100) and np.all(rows['frame_length'] == 1)):
+    rows = np.ascontiguousarray(rows).view(cdr.SCALAR_DTYPE).reshape(-1)
+    if not (np.all(rows['cdr'] == cdr.CDR_LE_WORD) and np.all(rows['frame_length'] == 1)):
         raise mcap_index.Unsupported('Vector3Stamped not in the rig\'s layout')
     stamps = rows['sec'].astype(np.int64) * 1_000_000_000 + rows['nanosec']
     return Scalars(stamps, rows['x'].copy(), rows['y'].copy())

@@ -2,6 +2,7 @@
 import math
 import struct
 
+import numpy as np
 import pytest
 from geometry_msgs.msg import Vector3Stamped
 from hypothesis import given
@@ -61,3 +62,48 @@ def test_other_encodings_are_refused_by_the_fast_path_and_decoded_by_the_slow_on
     received = []
     topics.scalar_callback(lambda *fields: received.append(fields))(data)
     assert received == [(1_500_000_000, 2.5, 1.0)]
+
+
+def test_the_block_packers_are_empty_for_no_stamps():
+    assert cdr.pack_scalars([], [], []).shape == (0, 44)
+    assert cdr.pack_clocks(np.zeros(0, np.int64)).shape == (0, 12)
+
+
+blocks = st.lists(st.tuples(stamps, doubles, doubles), max_size=50)
+
+
+@given(blocks)
+def test_block_packers_are_the_bytes_of_the_single_packers(samples):
+    """Bit for bit, NaN payloads and signed zeros included (compared as bytes)."""
+    stamp_ns = np.array([s for s, _, _ in samples], dtype=np.int64)
+    values = np.array([v for _, v, _ in samples], dtype=np.float64)
+    flags = np.array([f for _, _, f in samples], dtype=np.float64)
+    scalars = cdr.pack_scalars(stamp_ns, values, flags)
+    clocks = cdr.pack_clocks(stamp_ns)
+    assert scalars.dtype == np.uint8 and scalars.shape == (len(samples), 44)
+    assert clocks.dtype == np.uint8 and clocks.shape == (len(samples), 12)
+    assert scalars.tobytes() == b''.join(cdr.pack_scalar(*s) for s in samples)
+    assert clocks.tobytes() == b''.join(cdr.pack_clock(s) for s, _, _ in samples)
+
+
+@given(st.lists(st.integers(min_value=0, max_value=2**31 * 10**9 - 1), max_size=20))
+def test_unsigned_stamps_pack_as_signed_ones(stamp_ns):
+    assert np.array_equal(cdr.pack_clocks(np.array(stamp_ns, np.uint64)),
+                          cdr.pack_clocks(np.array(stamp_ns, np.int64)))
+
+
+@given(st.one_of(st.integers(min_value=2**31 * 10**9, max_value=2**64 - 1),
+                 st.integers(min_value=-2**63, max_value=-2**31 * 10**9 - 1)))
+def test_a_stamp_beyond_the_int32_seconds_is_refused_like_the_single_packer(stamp_ns):
+    dtype = np.uint64 if stamp_ns >= 2**63 else np.int64
+    with pytest.raises(struct.error):
+        cdr.pack_clock(stamp_ns)
+    for pack in (cdr.pack_clocks, lambda s: cdr.pack_scalars(s, 0.0, 0.0)):
+        with pytest.raises(ValueError, match='stamps_ns'):
+            pack(np.array([0, stamp_ns], dtype))
+
+
+@pytest.mark.parametrize('stamps', [[0.5, 1.0], [[0, 1]], 3])
+def test_stamps_that_are_not_a_vector_of_integers_are_refused(stamps):
+    with pytest.raises(ValueError, match='stamps_ns: expected a 1-D array of integers'):
+        cdr.pack_clocks(stamps)
