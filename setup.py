@@ -25,7 +25,8 @@ setup(
         (f'share/{PACKAGE}/config', sorted(glob.glob('config/*'))),
     ],
     # ROS packages (rclpy, msgs) come from the distribution or the ros-* wheels in lock/.
-    install_requires=['setuptools', 'numpy', 'scipy', 'control', 'rosbags', 'PyYAML'],
+    install_requires=['setuptools', 'numpy', 'scipy', 'control', 'rosbags', 'PyYAML',
+                      'ruamel.yaml'],
     zip_safe=True,
     maintainer='shearpiezo_ros maintainers',
     maintainer_email='shearpiezo@example.org',

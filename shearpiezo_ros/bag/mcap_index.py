@@ -25,7 +25,7 @@ _INDEX_HEAD = struct.Struct('<HI')  # channel id, byte length of the (log time, 
 # uncompressed size, crc (28), an empty compression string (4), the records' length (8).
 _CHUNK_RECORDS_AT = 9 + mcap_scan._CHUNK_HEAD.size + 4 + 8
 # A message record up to its data: opcode, record length, then the message header.
-_MESSAGE_HEAD = np.dtype([('op', 'u1'), ('length', '<u8'), ('channel', '<u2'),
+MESSAGE_HEAD = np.dtype([('op', 'u1'), ('length', '<u8'), ('channel', '<u2'),
                           ('sequence', '<u4'), ('log_time', '<u8'), ('publish_time', '<u8')])
 
 
@@ -109,13 +109,13 @@ class Index:
         """Log times, offsets and message heads of ``topic``, each record checked against
         its index; ``size``: every message's data must be that many bytes."""
         times, offsets = self._indexed(topic)
-        width = _MESSAGE_HEAD.itemsize + (size or 0)
+        width = MESSAGE_HEAD.itemsize + (size or 0)
         rows = self._records(offsets, width)
-        heads = np.ascontiguousarray(rows[:, :_MESSAGE_HEAD.itemsize]).view(_MESSAGE_HEAD)[:, 0]
+        heads = np.ascontiguousarray(rows[:, :MESSAGE_HEAD.itemsize]).view(MESSAGE_HEAD)[:, 0]
         ok = (heads['op'] == OP_MESSAGE) & np.isin(heads['channel'], self.channels.get(topic, [])) \
             & (heads['log_time'].astype(np.int64) == times)
         if size is not None:
-            ok &= heads['length'] == _MESSAGE_HEAD.itemsize - 9 + size
+            ok &= heads['length'] == MESSAGE_HEAD.itemsize - 9 + size
         if not ok.all():
             raise Unsupported(f'{self.path}: topic {topic}: records do not match the index')
         return times, rows
@@ -128,4 +128,4 @@ class Index:
         """(log times [ns], an (n, ``size``) uint8 array of the messages' data) of
         ``topic``; :class:`Unsupported` unless every message is ``size`` bytes."""
         times, rows = self._checked(topic, size)
-        return times, rows[:, _MESSAGE_HEAD.itemsize:]
+        return times, rows[:, MESSAGE_HEAD.itemsize:]

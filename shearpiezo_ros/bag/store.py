@@ -27,6 +27,34 @@ def is_bag(path):
         or any(path.glob('*.mcap')) or any(path.glob('*.db3')))
 
 
+def check_format(storage, version):
+    """BagError unless ``storage`` and metadata ``version`` are ones the writers write."""
+    if storage not in STORAGES:
+        raise BagError(f'storage {storage!r}: expected one of {", ".join(STORAGES)}')
+    if version not in VERSIONS:
+        raise BagError(f'metadata version {version!r}: expected 8 or 9')
+
+
+def free_path(path, overwrite):
+    """``path`` as a pathlib.Path where a new bag may be created: it does not exist, or it
+    is a bag and ``overwrite`` (then it is removed); BagError otherwise, nothing removed."""
+    path = pathlib.Path(path)
+    if path.exists():
+        if not overwrite:
+            raise BagError(f'{path} exists already; not overwriting (--overwrite replaces a '
+                           'bag)')
+        if not is_bag(path):
+            raise BagError(f'{path} exists and is not a bag; not overwriting')
+        shutil.rmtree(path)
+    return path
+
+
+def check_msgtype(topic, msgtype):
+    """BagError unless ``msgtype`` is a type whose full definition the bag can carry."""
+    if msgtype not in TYPESTORE.fielddefs:
+        raise BagError(f'topic {topic}: unknown message type {msgtype}')
+
+
 class BagWriter:
     """A new bag at ``path``.
 
@@ -47,18 +75,8 @@ class BagWriter:
     """
 
     def __init__(self, path, storage='mcap', version=9, overwrite=False):
-        if storage not in STORAGES:
-            raise BagError(f'storage {storage!r}: expected one of {", ".join(STORAGES)}')
-        if version not in VERSIONS:
-            raise BagError(f'metadata version {version!r}: expected 8 or 9')
-        self.path = pathlib.Path(path)
-        if self.path.exists():
-            if not overwrite:
-                raise BagError(f'{self.path} exists already; not overwriting (--overwrite '
-                               'replaces a bag)')
-            if not is_bag(self.path):
-                raise BagError(f'{self.path} exists and is not a bag; not overwriting')
-            shutil.rmtree(self.path)
+        check_format(storage, version)
+        self.path = free_path(path, overwrite)
         self._writer = Writer(self.path, version=version, storage_plugin=STORAGES[storage])
         try:
             self._writer.open()
@@ -73,8 +91,7 @@ class BagWriter:
         ``qos``: the offered profiles (rosbags ``Qos``), stored for players to offer again.
         The full message definition and its type hash go into the bag.
         """
-        if msgtype not in TYPESTORE.fielddefs:
-            raise BagError(f'topic {name}: unknown message type {msgtype}')
+        check_msgtype(name, msgtype)
         connection = self._writer.add_connection(name, msgtype, typestore=TYPESTORE,
                                                  offered_qos_profiles=list(qos))
         self.counts[name] = 0

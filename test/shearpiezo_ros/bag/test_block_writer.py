@@ -1,0 +1,324 @@
+"""The block MCAP writer against the message-by-message writer (rosbags), through our reader,
+rosbags' AnyReader and the MCAP project's own reader; its refusals; what a kill leaves."""
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from mcap.reader import make_reader
+from rosbags.highlevel import AnyReader
+from synthetic_bags import CHANGES, CONTROL_QOS, INITIAL, PERIOD_NS, simulate, write_bag
+
+from shearpiezo_ros import cdr
+from shearpiezo_ros.bag import (ACTUATOR_COMMAND, PARAMETER_LOG, SAMPLE_CLOCK, SENSOR_VOLTAGE,
+                                BagError, mcap_index, mcap_scan)
+from shearpiezo_ros.bag.block_writer import CHUNK_BYTES, BlockBagWriter
+from shearpiezo_ros.bag.reader import SCALAR_TYPE, open_bag
+from shearpiezo_ros.bag.store import parameter_event
+
+CLOCK_TYPE, LOG_TYPE = 'rosgraph_msgs/msg/Clock', 'rcl_interfaces/msg/ParameterEvent'
+
+
+def write_block_bag(path, v_s, commands, changes, block=700, version=9):
+    """The bag ``synthetic_bags.write_bag`` writes, in blocks of ``block`` samples: in each,
+    the parameter events first, then the clock, voltage and command blocks (file order is
+    the order equal log times read back in, so this is write_bag's order)."""
+    with BlockBagWriter(path, version=version) as writer:
+        clock = writer.add_topic(SAMPLE_CLOCK, CLOCK_TYPE, [CONTROL_QOS], size=12)
+        sensor = writer.add_topic(SENSOR_VOLTAGE, SCALAR_TYPE, [CONTROL_QOS], size=44)
+        command = writer.add_topic(ACTUATOR_COMMAND, SCALAR_TYPE, [CONTROL_QOS], size=44)
+        log = writer.add_topic(PARAMETER_LOG, LOG_TYPE)
+        writer.write(log, 0, parameter_event(0, INITIAL, True))
+        for start in range(0, len(v_s), block):
+            k = np.arange(start, min(start + block, len(v_s)))
+            stamps = k * PERIOD_NS
+            for j in sorted(c for c in changes if start <= c < start + block):
+                writer.write(log, j * PERIOD_NS, parameter_event(j * PERIOD_NS, changes[j],
+                                                                 False))
+            writer.write_block(clock, stamps, cdr.pack_clocks(stamps))
+            writer.write_block(sensor, stamps, cdr.pack_scalars(stamps, v_s[k]))
+            writer.write_block(command, stamps, cdr.pack_scalars(stamps, commands[k]))
+    return path
+
+
+@pytest.fixture(scope='module')
+def pair(tmp_path_factory):
+    """(block bag, message-by-message bag) of one 20000-sample run: several chunks."""
+    directory = tmp_path_factory.mktemp('pair')
+    v_s, commands = simulate(20000, CHANGES)
+    return (write_block_bag(directory / 'block', v_s, commands, CHANGES),
+            write_bag(directory / 'each', v_s, commands, CHANGES))
+
+
+def anyreader_messages(path):
+    with AnyReader([pathlib.Path(path)]) as reader:
+        return [(c.topic, c.msgtype, t, bytes(data)) for c, t, data in reader.messages()]
+
+
+def mcap_messages(path):
+    """Every message through the MCAP project's reader, in log-time order, and its summary."""
+    with open(next(pathlib.Path(path).glob('*.mcap')), 'rb') as f:
+        reader = make_reader(f)
+        messages = [(channel.topic, schema.name, m.log_time, m.publish_time, m.sequence,
+                     m.data) for schema, channel, m in reader.iter_messages()]
+        return messages, reader.get_summary()
+
+
+def test_a_block_bag_reads_back_equal_through_our_reader(pair):
+    block, each = open_bag(pair[0]), open_bag(pair[1])
+    assert block.damage is None and block.version == 9
+    assert block.topics == each.topics  # names, types, counts, offered QoS
+    assert block._index() is not None  # the numpy fast path takes it
+    assert block.raw_many(list(block.topics)) == each.raw_many(list(each.topics))
+    for name in (SENSOR_VOLTAGE, ACTUATOR_COMMAND):
+        got, expected = block.scalars(name), each.scalars(name)
+        assert got.stamp_ns.tolist() == expected.stamp_ns.tolist()
+        assert got.value.view(np.int64).tolist() == expected.value.view(np.int64).tolist()
+    assert {k: v.tolist() for k, v in block.log_times().items()} == \
+        {k: v.tolist() for k, v in each.log_times().items()}
+
+
+def test_a_block_bag_reads_back_equal_through_rosbags_anyreader_in_log_time_order(pair):
+    messages = anyreader_messages(pair[0])
+    assert messages == anyreader_messages(pair[1])
+    times = [t for _, _, t, _ in messages]
+    assert times == sorted(times) and len(messages) == 3 * 20000 + 1 + len(CHANGES)
+
+
+def test_a_block_bag_reads_back_equal_through_the_mcap_projects_reader(pair):
+    (block, block_summary), (each, each_summary) = mcap_messages(pair[0]), mcap_messages(pair[1])
+    assert block == each
+    by_topic = {s.topic: s.id for s in block_summary.channels.values()}
+    assert by_topic == {s.topic: s.id for s in each_summary.channels.values()}
+    assert block_summary.statistics.channel_message_counts == \
+        each_summary.statistics.channel_message_counts
+    assert block_summary.statistics.message_count == len(block)
+    for chunk in block_summary.chunk_indexes:
+        assert chunk.compression == '' and chunk.uncompressed_size <= CHUNK_BYTES
+
+
+@pytest.mark.parametrize('version', [8, 9])
+def test_schemas_channels_and_metadata_are_what_rosbags_writes(tmp_path, version):
+    v_s, commands = simulate(300, {100: {'gain': 0.5}})
+    block = write_block_bag(tmp_path / 'b', v_s, commands, {100: {'gain': 0.5}},
+                            version=version)
+    each = write_bag(tmp_path / 'e', v_s, commands, {100: {'gain': 0.5}}, version=version)
+    _, block_summary = mcap_messages(block)
+    _, each_summary = mcap_messages(each)
+    assert block_summary.schemas == each_summary.schemas  # name, encoding, definition bytes
+    assert block_summary.channels == each_summary.channels  # topic, cdr, QoS text bytes
+    assert set(records(block / 'b.mcap', mcap_scan.OP_SCHEMA)) == \
+        set(records(each / 'e.mcap', mcap_scan.OP_SCHEMA))
+    assert set(records(block / 'b.mcap', mcap_scan.OP_CHANNEL)) == \
+        set(records(each / 'e.mcap', mcap_scan.OP_CHANNEL))
+    text = (block / 'metadata.yaml').read_text()
+    assert 'ros_distro: shearpiezo_ros\n' in text  # not rosbags, which did not write it
+    assert text.replace('ros_distro: shearpiezo_ros\n', 'ros_distro: rosbags\n') == \
+        (each / 'metadata.yaml').read_text().replace('e.mcap', 'b.mcap')
+
+
+def records(path, op):
+    """The bytes of every top-level record ``op`` of an MCAP file and of those inside its
+    chunks."""
+    data, found, offset = memoryview(path.read_bytes()), [], 8
+    while offset < len(data) - 8:
+        kind, body, end = mcap_scan._record(data, offset)
+        if kind == op:
+            found.append(bytes(data[offset:end]))
+        if kind == mcap_scan.OP_CHUNK:
+            inner, at = mcap_scan._chunk_records(body), 0
+            while at < len(inner):
+                kind, _, stop = mcap_scan._record(inner, at)
+                if kind == op:
+                    found.append(bytes(inner[at:stop]))
+                at = stop
+        offset = end
+    return found
+
+
+def test_blocks_out_of_log_time_order_read_back_in_order_and_ties_as_written(tmp_path):
+    with BlockBagWriter(tmp_path / 'b') as writer:
+        late = writer.add_topic('/late', SCALAR_TYPE, size=44)
+        early = writer.add_topic('/early', CLOCK_TYPE, size=12)
+        stamps = np.arange(30000, dtype=np.int64)[::-1] // 3  # falling, three at each time
+        writer.write_block(late, stamps, cdr.pack_scalars(stamps, np.arange(30000.0)))
+        writer.write_block(early, stamps[::-1], cdr.pack_clocks(stamps[::-1]))
+    bag = open_bag(tmp_path / 'b')
+    values = bag.scalars('/late').value
+    assert values.tolist() == [float(29999 - 3 * (k // 3) - 2 + k % 3) for k in range(30000)]
+    for messages in (anyreader_messages(tmp_path / 'b'), mcap_messages(tmp_path / 'b')[0]):
+        times = [m[2] for m in messages]
+        assert times == sorted(times) and len(times) == 60000
+        assert [m[0] for m in messages[:6]] == ['/late'] * 3 + ['/early'] * 3  # file order
+
+
+@settings(max_examples=15, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(cuts=st.lists(st.integers(min_value=0, max_value=3000), max_size=8))
+def test_any_split_into_blocks_reads_back_the_same_messages(tmp_path_factory, cuts):
+    stamps = np.arange(3000, dtype=np.int64) * PERIOD_NS
+    values = np.random.default_rng(1).normal(size=3000)
+    path = tmp_path_factory.mktemp('split') / 'b'
+    with BlockBagWriter(path) as writer:
+        topic = writer.add_topic(SENSOR_VOLTAGE, SCALAR_TYPE, size=44)
+        for part in np.split(np.arange(3000), sorted(cuts)):
+            writer.write_block(topic, stamps[part], cdr.pack_scalars(stamps[part], values[part]))
+    got = open_bag(path).scalars(SENSOR_VOLTAGE)
+    assert np.array_equal(got.stamp_ns, stamps) and np.array_equal(got.value, values)
+
+
+def test_a_large_block_is_split_into_chunks_each_followed_by_its_message_indexes(tmp_path):
+    with BlockBagWriter(tmp_path / 'b') as writer:
+        clock = writer.add_topic(SAMPLE_CLOCK, CLOCK_TYPE, size=12)
+        sensor = writer.add_topic(SENSOR_VOLTAGE, SCALAR_TYPE, size=44)
+        stamps = np.arange(100_000, dtype=np.int64) * PERIOD_NS
+        writer.write_block(clock, stamps, cdr.pack_clocks(stamps))
+        writer.write_block(sensor, stamps, cdr.pack_scalars(stamps, 1.0))
+    _, summary = mcap_messages(tmp_path / 'b')
+    chunks = summary.chunk_indexes
+    assert len(chunks) >= 100_000 * (31 + 12 + 31 + 44) // CHUNK_BYTES
+    assert all(CHUNK_BYTES - (31 + 44) < c.uncompressed_size <= CHUNK_BYTES
+               for c in chunks[:-1])  # full: closed when the next message did not fit
+    assert sum(len(c.message_index_offsets) for c in chunks) == len(
+        records(tmp_path / 'b' / 'b.mcap', mcap_index.OP_MESSAGE_INDEX))
+    index = mcap_index.Index(tmp_path / 'b' / 'b.mcap')
+    assert np.array_equal(index.log_times(SAMPLE_CLOCK), stamps)
+
+
+def test_a_bag_without_messages_is_whole(tmp_path):
+    with BlockBagWriter(tmp_path / 'b') as writer:
+        writer.add_topic(SENSOR_VOLTAGE, SCALAR_TYPE, size=44)
+    bag = open_bag(tmp_path / 'b')
+    assert bag.damage is None and bag.topics[SENSOR_VOLTAGE].count == 0
+    assert anyreader_messages(tmp_path / 'b') == [] and mcap_messages(tmp_path / 'b')[0] == []
+
+
+@pytest.fixture
+def writer(tmp_path):
+    writer = BlockBagWriter(tmp_path / 'b')
+    writer.sensor = writer.add_topic(SENSOR_VOLTAGE, SCALAR_TYPE, size=44)
+    writer.log = writer.add_topic(PARAMETER_LOG, LOG_TYPE)
+    writer.write_block(writer.sensor, [0, 1], cdr.pack_scalars([0, 1], [0.5, 1.5]))
+    return writer
+
+
+STAMPS = np.array([2, 3], dtype=np.int64)
+BAD_CALLS = {
+    'mismatched lengths': (lambda w: w.write_block(w.sensor, STAMPS, cdr.pack_scalars(
+        [2, 3, 4], 0.0)), r'records: shape \(3, 44\), expected \(2, 44\)'),
+    'wrong record size': (lambda w: w.write_block(w.sensor, STAMPS, cdr.pack_clocks(STAMPS)),
+                          r'records: shape \(2, 12\), expected \(2, 44\)'),
+    'records not bytes': (lambda w: w.write_block(w.sensor, STAMPS, np.zeros((2, 44))),
+                          'records: dtype float64, expected uint8'),
+    'times not integers': (lambda w: w.write_block(w.sensor, STAMPS * 1.0, cdr.pack_scalars(
+        STAMPS, 0.0)), 'log_times_ns: expected a 1-D array of integers'),
+    'times of two dimensions': (lambda w: w.write_block(w.sensor, STAMPS[None], cdr.pack_scalars(
+        STAMPS, 0.0)), r'log_times_ns: expected a 1-D array of integers \[ns\], got int64 of '
+        r'shape \(1, 2\)'),
+    'negative time': (lambda w: w.write_block(w.sensor, -STAMPS, cdr.pack_scalars(
+        STAMPS, 0.0)), 'log_times_ns: -3 is negative'),
+    'a message of another size': (lambda w: w.write(w.sensor, 2, cdr.pack_clock(2)),
+                                  r'records: shape \(1, 12\), expected \(1, 44\)'),
+    'block of a topic of any size': (lambda w: w.write_block(w.log, STAMPS, cdr.pack_clocks(
+        STAMPS)), 'topic /rig/parameter_log: no fixed message size'),
+    'topic of another bag': (lambda w: w.write_block(BlockBagWriter(
+        w.path.parent / 'other').add_topic(SENSOR_VOLTAGE, SCALAR_TYPE, size=44), STAMPS,
+        cdr.pack_scalars(STAMPS, 0.0)), 'is not a topic of this bag'),
+    'topic twice': (lambda w: w.add_topic(SENSOR_VOLTAGE, SCALAR_TYPE, size=44),
+                    'topic /sensor/voltage is in the bag already'),
+    'unknown type': (lambda w: w.add_topic('/x', 'pkg/msg/Nothing'),
+                     'topic /x: unknown message type pkg/msg/Nothing'),
+    'size not a count': (lambda w: w.add_topic('/x', SCALAR_TYPE, size=-1),
+                         'topic /x: size -1: expected a number of bytes'),
+}
+
+
+@pytest.mark.parametrize('case', BAD_CALLS)
+def test_bad_input_is_a_bag_error_naming_the_field_and_nothing_of_it_is_written(writer, case):
+    call, message = BAD_CALLS[case]
+    with pytest.raises(BagError, match=message):
+        call(writer)
+    writer.close()
+    bag = open_bag(writer.path)
+    assert bag.damage is None and bag.scalars(SENSOR_VOLTAGE).value.tolist() == [0.5, 1.5]
+    assert set(bag.topics) == {SENSOR_VOLTAGE, PARAMETER_LOG}
+
+
+@pytest.mark.parametrize('call', [
+    lambda w: w.write_block(w.sensor, STAMPS, cdr.pack_scalars(STAMPS, 0.0)),
+    lambda w: w.write(w.log, 2, parameter_event(2, {'gain': 0.1}, False)),
+    lambda w: w.add_topic('/x', SCALAR_TYPE)])
+def test_writing_after_close_is_a_bag_error_and_the_bag_stays_whole(writer, call):
+    writer.close()
+    before = (writer.path / 'b.mcap').read_bytes()
+    with pytest.raises(BagError, match='the bag is closed'):
+        call(writer)
+    writer.close()  # again: nothing
+    assert (writer.path / 'b.mcap').read_bytes() == before
+
+
+@pytest.mark.parametrize('kwargs, message', [
+    ({'storage': 'sqlite3'}, "storage 'sqlite3': the block writer writes mcap only"),
+    ({'storage': 'db'}, "storage 'db': expected one of mcap, sqlite3"),
+    ({'version': 7}, 'metadata version 7: expected 8 or 9')])
+def test_bad_arguments_are_refused_and_create_nothing(tmp_path, kwargs, message):
+    with pytest.raises(BagError, match=message):
+        BlockBagWriter(tmp_path / 'b', **kwargs)
+    assert not (tmp_path / 'b').exists()
+
+
+def test_an_existing_path_is_refused_and_nothing_is_overwritten(tmp_path):
+    v_s, commands = simulate(100, {})
+    bag = write_bag(tmp_path / 'run', v_s, commands, {})
+    before = {p.name: p.read_bytes() for p in bag.iterdir()}
+    with pytest.raises(BagError, match='exists already; not overwriting'):
+        BlockBagWriter(bag)
+    (tmp_path / 'mine').mkdir()
+    (tmp_path / 'mine' / 'notes.txt').write_text('keep')
+    with pytest.raises(BagError, match='exists and is not a bag; not overwriting'):
+        BlockBagWriter(tmp_path / 'mine', overwrite=True)
+    assert {p.name: p.read_bytes() for p in bag.iterdir()} == before
+    assert (tmp_path / 'mine' / 'notes.txt').read_text() == 'keep'
+    BlockBagWriter(bag, overwrite=True).close()
+    assert open_bag(bag).topics == {}
+
+
+KILLED_BLOCK_WRITER = '''
+import os, signal, sys
+import numpy as np
+from shearpiezo_ros import cdr
+from shearpiezo_ros.bag.block_writer import BlockBagWriter
+writer = BlockBagWriter(sys.argv[1])
+topic = writer.add_topic('/sensor/voltage', 'geometry_msgs/msg/Vector3Stamped', size=44)
+for start in range(0, 100000, 1000):
+    stamps = np.arange(start, start + 1000) * 500_000
+    writer.write_block(topic, stamps, cdr.pack_scalars(stamps, stamps * 1e-9))
+os.kill(os.getpid(), signal.SIGKILL)
+'''
+
+
+def test_a_killed_writer_leaves_its_whole_chunks(tmp_path):
+    path = tmp_path / 'killed'
+    subprocess.run([sys.executable, '-c', KILLED_BLOCK_WRITER, str(path)])
+    assert not (path / 'metadata.yaml').exists()
+    bag = open_bag(path)
+    assert bag.damage.startswith('ends at byte ') or bag.damage.startswith('damaged from')
+    got = bag.scalars(SENSOR_VOLTAGE)
+    # every chunk but the one open at the kill (at most a chunk's worth of messages)
+    assert 100000 - CHUNK_BYTES // (31 + 44) <= len(got.stamp_ns) < 100000
+    stamps = np.arange(len(got.stamp_ns)) * 500_000
+    assert np.array_equal(got.stamp_ns, stamps) and np.array_equal(got.value, stamps * 1e-9)
+
+
+def test_metadata_yaml_counts_every_topic(pair):
+    info = yaml.safe_load((pair[0] / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    counts = {t['topic_metadata']['name']: t['message_count']
+              for t in info['topics_with_message_count']}
+    assert counts == {SAMPLE_CLOCK: 20000, SENSOR_VOLTAGE: 20000, ACTUATOR_COMMAND: 20000,
+                      PARAMETER_LOG: 1 + len(CHANGES)}
+    assert info['duration']['nanoseconds'] == 19999 * PERIOD_NS
+    assert info['files'][0]['message_count'] == info['message_count'] == sum(counts.values())
