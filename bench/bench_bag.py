@@ -5,6 +5,8 @@
   time goes (opening, reading the file and its message indexes, decoding V_s and the
   commands, the parameter log, the PPF core);
 * bag size per simulated minute, MCAP and sqlite3;
+* the block writer (``BlockBagWriter``) recording 60 s of the rig loop at 10 kHz, 8 fixed-size
+  topics: messages/s and MB/s beside the floor of writing the same bytes raw in the same run;
 * the recorder at the graph's lockstep rate, five processes and --composed: messages lost
   per topic against the sample count, where the missing samples are, and the recorder's CPU
   seconds per simulated second (10 s runs; 4 s with --quick or BENCH_QUICK=1).
@@ -125,6 +127,51 @@ def _load():
     return f'load {os.getloadavg()[0]:.2f}'
 
 
+def block_writer(directory, rate_hz=10_000, seconds=60.0, block_s=0.1):
+    """60 s of the rig loop at 10 kHz as it hands the block writer its samples: every
+    ``block_s``, one block per topic (the sample clock and the 7 scalar topics); beside it
+    the floor, the same bytes written raw in 1 MiB pieces (both to the page cache, neither
+    synced), and the packing of the messages (cdr.pack_*s), which the loop pays apart."""
+    from shearpiezo_ros import cdr
+    from shearpiezo_ros.bag.block_writer import BlockBagWriter
+    n, per_block = int(seconds * rate_hz), int(block_s * rate_hz)
+    stamps = np.arange(n, dtype=np.int64) * int(1e9 / rate_hz)
+    started = time.perf_counter()
+    payloads = {'/daq/sample_clock': cdr.pack_clocks(stamps)}
+    v_s = np.sin(np.arange(n) * 2 * np.pi * 29.5 / rate_hz) * 0.04
+    payloads.update({name: cdr.pack_scalars(stamps, v_s) for name in SCALAR_TOPICS})
+    pack_s = time.perf_counter() - started
+    path = pathlib.Path(directory) / 'block10k'
+    started = time.perf_counter()
+    with BlockBagWriter(path) as writer:
+        topics = {name: writer.add_topic(name, 'rosgraph_msgs/msg/Clock' if name ==
+                                         '/daq/sample_clock' else
+                                         'geometry_msgs/msg/Vector3Stamped',
+                                         size=rows.shape[1])
+                  for name, rows in payloads.items()}
+        for start in range(0, n, per_block):
+            block = slice(start, start + per_block)
+            for name, rows in payloads.items():
+                writer.write_block(topics[name], stamps[block], rows[block])
+    write_s = time.perf_counter() - started
+    data = np.fromfile(path / 'block10k.mcap', dtype=np.uint8)
+    raw_path = pathlib.Path(directory) / 'raw.bin'
+    started = time.perf_counter()
+    with raw_path.open('wb') as raw:
+        for at in range(0, len(data), 1 << 20):
+            raw.write(data[at:at + (1 << 20)])
+    raw_s = time.perf_counter() - started
+    messages, mb = n * len(payloads), len(data) / 1e6
+    print(f'block writer, {seconds:.0f} s at {rate_hz / 1000:.0f} kHz, {len(payloads)} topics '
+          f'({messages} messages, {mb:.0f} MB): {write_s:.2f} s = {messages / write_s / 1e6:.2f} '
+          f'M messages/s, {mb / write_s:.0f} MB/s, {100 * write_s / seconds:.1f} % of a core '
+          f'for the run  [{_load()}]')
+    print(f'  floor, the same bytes written raw: {raw_s:.2f} s = {mb / raw_s:.0f} MB/s '
+          f'({messages / raw_s / 1e6:.2f} M messages/s); packing the messages (cdr.pack_*s): '
+          f'{pack_s:.2f} s')
+    raw_path.unlink()
+
+
 def sizes(directory, mcap_path):
     mcap_mb = _size(mcap_path) / 1e6
     sqlite = pathlib.Path(directory) / 'run60_sqlite'
@@ -208,6 +255,7 @@ def _state(pid):
 
 def main():
     with tempfile.TemporaryDirectory() as directory:
+        block_writer(directory)
         mcap_path = offline_replay(directory)
         sizes(directory, mcap_path)
         if '--no-graph' not in sys.argv:

@@ -4,6 +4,8 @@ Bags are written and read with ``rosbags`` (ros2 bag is not on PyPI), in the for
 ROS tools read: MCAP (default) or sqlite3, metadata version 9 (Jazzy, Kilted) or 8 (Humble).
 
 * ``store``: the writer and the message types (full definitions go into every bag).
+* ``block_writer``: an MCAP writer taking blocks of fixed-size messages (numpy), for the
+  rig loop's rate; the same bag, read by the same readers.
 * ``reader``: opening a bag, with clear errors for everything that is not a whole bag;
   ``mcap_scan`` reads the whole chunks of an MCAP file a killed recorder left.
 * ``parameters``: the parameter values in force at each sample, from the parameter log.

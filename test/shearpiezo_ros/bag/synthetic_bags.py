@@ -5,10 +5,13 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, \
 
 from shearpiezo_ros import cdr
 from shearpiezo_ros.bag import ACTUATOR_COMMAND, PARAMETER_LOG, SAMPLE_CLOCK, SENSOR_VOLTAGE
+from shearpiezo_ros.bag.block_writer import BlockBagWriter
+from shearpiezo_ros.bag.reader import CLOCK_TYPE, SCALAR_TYPE
 from shearpiezo_ros.bag.store import BagWriter, parameter_event
 from shearpiezo_ros.ppf import PPFController, PPFParameters
 
 PERIOD_NS = 500_000
+LOG_TYPE = 'rcl_interfaces/msg/ParameterEvent'
 INITIAL = {'enabled': True, 'gain': 0.3, 'damping': 0.3, 'frequency_hz': 29.5, 'h0': -3.6e-5,
            'sample_rate_hz': 2000.0, 'output_limit_v': 200.0, 'model_file': 'beam_model.npz'}
 NEVER = QosTime(0x7FFFFFFF, 0xFFFFFFFF)
@@ -53,6 +56,28 @@ def write_bag(path, v_s, commands, changes, storage='mcap', version=9, lost=()):
             writer.write(sensor, stamp, cdr.pack_scalar(stamp, float(v)))
             if k not in lost:
                 writer.write(command, stamp, cdr.pack_scalar(stamp, float(c)))
+    return path
+
+
+def write_block_bag(path, v_s, commands, changes, block=700, version=9):
+    """The bag :func:`write_bag` writes, by the block writer in blocks of ``block``
+    samples: in each, the parameter events first, then the clock, voltage and command
+    blocks (file order is the order equal log times read back in: write_bag's order)."""
+    with BlockBagWriter(path, version=version) as writer:
+        clock = writer.add_topic(SAMPLE_CLOCK, CLOCK_TYPE, [CONTROL_QOS], size=12)
+        sensor = writer.add_topic(SENSOR_VOLTAGE, SCALAR_TYPE, [CONTROL_QOS], size=44)
+        command = writer.add_topic(ACTUATOR_COMMAND, SCALAR_TYPE, [CONTROL_QOS], size=44)
+        log = writer.add_topic(PARAMETER_LOG, LOG_TYPE)
+        writer.write(log, 0, parameter_event(0, INITIAL, True))
+        for start in range(0, len(v_s), block):
+            k = np.arange(start, min(start + block, len(v_s)))
+            stamps = k * PERIOD_NS
+            for j in sorted(c for c in changes if start <= c < start + block):
+                writer.write(log, j * PERIOD_NS, parameter_event(j * PERIOD_NS, changes[j],
+                                                                 False))
+            writer.write_block(clock, stamps, cdr.pack_clocks(stamps))
+            writer.write_block(sensor, stamps, cdr.pack_scalars(stamps, v_s[k]))
+            writer.write_block(command, stamps, cdr.pack_scalars(stamps, commands[k]))
     return path
 
 

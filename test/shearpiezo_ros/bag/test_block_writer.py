@@ -11,39 +11,14 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
-from synthetic_bags import CHANGES, CONTROL_QOS, INITIAL, PERIOD_NS, simulate, write_bag
+from synthetic_bags import CHANGES, LOG_TYPE, PERIOD_NS, simulate, write_bag, write_block_bag
 
 from shearpiezo_ros import cdr
 from shearpiezo_ros.bag import (ACTUATOR_COMMAND, PARAMETER_LOG, SAMPLE_CLOCK, SENSOR_VOLTAGE,
                                 BagError, mcap_index, mcap_scan)
 from shearpiezo_ros.bag.block_writer import CHUNK_BYTES, BlockBagWriter
-from shearpiezo_ros.bag.reader import SCALAR_TYPE, open_bag
+from shearpiezo_ros.bag.reader import CLOCK_TYPE, SCALAR_TYPE, open_bag
 from shearpiezo_ros.bag.store import parameter_event
-
-CLOCK_TYPE, LOG_TYPE = 'rosgraph_msgs/msg/Clock', 'rcl_interfaces/msg/ParameterEvent'
-
-
-def write_block_bag(path, v_s, commands, changes, block=700, version=9):
-    """The bag ``synthetic_bags.write_bag`` writes, in blocks of ``block`` samples: in each,
-    the parameter events first, then the clock, voltage and command blocks (file order is
-    the order equal log times read back in, so this is write_bag's order)."""
-    with BlockBagWriter(path, version=version) as writer:
-        clock = writer.add_topic(SAMPLE_CLOCK, CLOCK_TYPE, [CONTROL_QOS], size=12)
-        sensor = writer.add_topic(SENSOR_VOLTAGE, SCALAR_TYPE, [CONTROL_QOS], size=44)
-        command = writer.add_topic(ACTUATOR_COMMAND, SCALAR_TYPE, [CONTROL_QOS], size=44)
-        log = writer.add_topic(PARAMETER_LOG, LOG_TYPE)
-        writer.write(log, 0, parameter_event(0, INITIAL, True))
-        for start in range(0, len(v_s), block):
-            k = np.arange(start, min(start + block, len(v_s)))
-            stamps = k * PERIOD_NS
-            for j in sorted(c for c in changes if start <= c < start + block):
-                writer.write(log, j * PERIOD_NS, parameter_event(j * PERIOD_NS, changes[j],
-                                                                 False))
-            writer.write_block(clock, stamps, cdr.pack_clocks(stamps))
-            writer.write_block(sensor, stamps, cdr.pack_scalars(stamps, v_s[k]))
-            writer.write_block(command, stamps, cdr.pack_scalars(stamps, commands[k]))
-    return path
-
 
 @pytest.fixture(scope='module')
 def pair(tmp_path_factory):

@@ -6,7 +6,7 @@ import sys
 
 import numpy as np
 import pytest
-from synthetic_bags import CHANGES, simulate, write_bag
+from synthetic_bags import CHANGES, simulate, write_bag, write_block_bag
 
 pytestmark = pytest.mark.live  # the installed executable: not in `make check`
 SHEARPIEZO = os.path.join(os.path.dirname(sys.executable), 'shearpiezo')
@@ -151,3 +151,21 @@ def test_info_of_a_storage_file_reads_the_metadata_beside_it(tmp_path, storage, 
     assert result.returncode == 0, result.stderr
     assert f'storage:  {storage}, metadata version 9' in result.stdout
     assert 'metadata.yaml' not in result.stdout and 'damage' not in result.stdout
+
+
+def test_info_export_and_replay_of_a_block_bag(tmp_path):
+    v_s, commands = simulate(2000, CHANGES)
+    path = write_block_bag(tmp_path / 'block', v_s, commands, CHANGES)
+    result = run('info', path)
+    assert result.returncode == 0 and result.stderr == '', result.stderr
+    assert 'storage:  mcap, metadata version 9' in result.stdout
+    assert 'parameter changes: 4' in result.stdout
+    summary = json.loads(run('info', path, '--json').stdout)
+    assert {t['name']: t['count'] for t in summary['topics']} == {
+        '/daq/sample_clock': 2000, '/sensor/voltage': 2000, '/controller/actuator_command': 2000,
+        '/rig/parameter_log': 5}
+    out = tmp_path / 'run.npz'
+    assert run('export', path, '-o', out).returncode == 0
+    assert np.array_equal(np.load(out)['/sensor/voltage:value'], v_s)
+    result = run('replay', path)
+    assert result.returncode == 0 and 'bit-identical' in result.stdout, result.stdout
