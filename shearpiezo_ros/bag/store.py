@@ -35,16 +35,24 @@ def check_format(storage, version):
         raise BagError(f'metadata version {version!r}: expected 8 or 9')
 
 
-def free_path(path, overwrite):
-    """``path`` as a pathlib.Path where a new bag may be created: it does not exist, or it
-    is a bag and ``overwrite`` (then it is removed); BagError otherwise, nothing removed."""
+def check_free(path, overwrite):
+    """BagError unless a new bag may be created at ``path``: it does not exist, or it is a
+    bag and ``overwrite``. Returns whether it exists."""
     path = pathlib.Path(path)
-    if path.exists():
-        if not overwrite:
-            raise BagError(f'{path} exists already; not overwriting (--overwrite replaces a '
-                           'bag)')
-        if not is_bag(path):
-            raise BagError(f'{path} exists and is not a bag; not overwriting')
+    if not path.exists():
+        return False
+    if not overwrite:
+        raise BagError(f'{path} exists already; not overwriting (--overwrite replaces a bag)')
+    if not is_bag(path):
+        raise BagError(f'{path} exists and is not a bag; not overwriting')
+    return True
+
+
+def free_path(path, overwrite):
+    """``path`` as a pathlib.Path where a new bag may be created (see :func:`check_free`);
+    an old bag there is removed, anything else is refused with nothing removed."""
+    path = pathlib.Path(path)
+    if check_free(path, overwrite):
         shutil.rmtree(path)
     return path
 

@@ -5,7 +5,7 @@ import json
 import math
 import sys
 
-from shearpiezo_ros import paths
+from shearpiezo_ros import params_files, paths
 
 DEFAULT_RATE_HZ = 10000.0  # the paper's rig (cRIO-9039)
 MAX_SAMPLES = 6_000_000  # every sample is held in memory until the bag is written (576 MB)
@@ -89,6 +89,10 @@ def run_loop(args):
     if samples < 1:
         raise ValueError(f'--duration {args.duration:g} s at {args.rate_hz:g} Hz is no sample')
     config = paths.config_path('sim_rig.yaml') if args.config is None else args.config
+    params_files.sections(config)  # a missing or broken file in one line, before the run
+    if args.record is not None:  # refused now, not after the run
+        from shearpiezo_ros.bag.store import check_free
+        check_free(args.record, args.overwrite)
     scheduling = {'fifo_priority': args.fifo_priority, 'lock_memory': args.lock_memory,
                   'cpus': args.cpus}
     try:

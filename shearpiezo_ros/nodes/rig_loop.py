@@ -20,6 +20,7 @@ import time
 
 import numpy as np
 import rclpy
+from rclpy.clock import Clock, ClockType
 
 from shearpiezo_ros import topics
 from shearpiezo_ros.nodes.common import make_executor
@@ -101,11 +102,13 @@ class Host:
         self.events = []
         self.node.create_subscription(topics.PARAMETER_LOG.type, topics.PARAMETER_LOG.name,
                                       self._keep, topics.PARAMETER_LOG.qos, raw=True)
-        self.node.create_timer(HEARTBEAT_S, self.beat)
+        # steady timers: a params file's use_sim_time would wait for a /clock nobody sends
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.node.create_timer(HEARTBEAT_S, self.beat, clock=steady)
         if live_period_s:
             self._live = {t: topics.ScalarPublisher(self.node.create_publisher(
                 t.type, t.name, t.qos)) for t in LIVE_TOPICS}
-            self.node.create_timer(live_period_s, self._publish_latest)
+            self.node.create_timer(live_period_s, self._publish_latest, clock=steady)
 
     def beat(self):
         self.shared.words[ROS_ALIVE_NS] = time.monotonic_ns()

@@ -117,6 +117,7 @@ def run(shared, config):
     loop = rig_loop.RigLoop(SimulationBackend(config['sim_values'], rate_hz),
                             config['values'], inbox)
     watch = Watch(shared, loop, inbox, rate_hz, config['ros_timeout_s'])
+    shared.rows.fill(0.0)  # its pages in memory now, not one fault every 42 periods
     shared.from_loop.put(('started', granted.as_dict()))
     started, cpu = time.monotonic(), time.process_time()
     try:
