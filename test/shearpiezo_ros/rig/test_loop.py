@@ -4,44 +4,15 @@ The shipped bag was recorded from the five-process lockstep graph, with the PPF 
 at a logged sample. The loop, built from the values that bag logged for every node and
 given the same change at the same sample, must compute every recorded sample bit for bit.
 """
-import pathlib
-
 import numpy as np
 import pytest
+from shipped_loop import SHIPPED, run_as_logged
 
-from shearpiezo_ros.bag import parameters
 from shearpiezo_ros.bag.reader import open_bag
 from shearpiezo_ros.rig import loop as rig_loop
-from sim_node.loop_backend import SimulationBackend
 
-SHIPPED = pathlib.Path(__file__).resolve().parents[2] / 'data' / 'ppf_gain_step'
-# The shipped bag predates these sim_node parameters; the graph ran as at their defaults.
-SIM_ADDED_SINCE = {'daq_watchdog_periods': 1000, 'damping.zeta1': 0.0}
 COMPARED = {'/sensor/voltage': 'sensor_voltage_v', '/laser/tip_displacement': 'laser_m',
             '/controller/actuator_command': 'command_v'}
-
-
-def logged_values(bag):
-    """{node: initial values} and the later changes, as the bag's parameter log holds them."""
-    found = parameters.changes(bag)
-    initial = {c.node.lstrip('/'): c.values for c in found if c.initial}
-    return initial, [c for c in found if not c.initial]
-
-
-def run_as_logged(bag, samples):
-    initial, later = logged_values(bag)
-    sim = {**SIM_ADDED_SINCE, **initial['sim_node']}
-    loop = rig_loop.RigLoop(SimulationBackend(sim, sim['sample_rate_hz']),
-                            {name: initial[name] for name in rig_loop.RIG_NODES})
-    rows = np.zeros((samples, len(rig_loop.COLUMNS)))
-    values = dict(initial['ppf_controller'])
-    for k in range(samples):
-        for change in later:
-            if change.stamp_ns == k * loop.period_ns:
-                values.update(change.values)
-                loop.inbox.put(('apply', change.node.lstrip('/'), dict(values)))
-        loop.step(rows[k])
-    return loop, rows
 
 
 def test_the_loop_computes_the_lockstep_graphs_samples_bit_for_bit():
