@@ -79,8 +79,13 @@ class LoopBackend:
     (NaN where the rig does not measure it). ``write(volts)`` holds ``volts`` at the
     actuator [V, already limited and slewed] until the next write. ``close()`` leaves 0 V
     and releases the device. ``fault`` is '' or why the backend cannot go on (the loop
-    latches the driver's fault, which ramps to 0 V); ``watchdog_expired`` says the DAQ's
-    own output watchdog holds 0 V; ``output_v`` is the voltage the output holds now [V].
+    latches the driver's fault, which ramps to 0 V, and refuses ``arm`` while it lasts).
+    ``watchdog_expired`` says, at the moment it is read, that the DAQ's own output watchdog
+    holds 0 V: no write came for longer than its hold (its periods of the DAQ's clock,
+    counted from the last write, whether or not a read came since), and none of exactly
+    0 V since; the loop latches the driver's fault on it too. ``output_v`` is the voltage
+    the output holds now [V]: the last write, 0 V while expired, after ``close()`` and
+    before the first write.
     The conformance suite (test/shearpiezo_ros/rig/
     test_backend_conformance.py) checks every backend against this.
     """

@@ -29,19 +29,23 @@ class SimulationBackend(LoopBackend):
 
     @property
     def watchdog_expired(self):
-        return self.daq.tripped
+        return self.daq.expired(time.monotonic())
 
     @property
     def output_v(self):
-        return 0.0 if self.daq.tripped or self.daq.held is None else self.daq.written_v
+        return 0.0 if self.watchdog_expired or self.daq.held is None else self.daq.written_v
 
     def read(self):
-        self.daq.ask(time.monotonic())
         return self.rig.sample()
 
     def write(self, volts):
+        now = time.monotonic()
+        self.daq.expired(now)  # written after the hold ran out: the output is at 0 V already
         self.daq.write(volts)
-        self.rig.advance(self.daq.output(time.monotonic()))
+        self.rig.advance(self.daq.output(now))
+        # The DAQ's hold counts from this write, as the hardware's does: a loop late
+        # anywhere in its period (pacing, its watch, before or after a read) is silent.
+        self.daq.ask(now)
 
     def close(self):
         """0 V on the beam: the DAQ's output is set to rest."""

@@ -168,8 +168,19 @@ class DaqOutputWatchdog:
         if self.held is None:
             return 0.0
         self.held += 1
+        if self.held > self.periods:
+            self._trip()
+        return 0.0 if self.expired(now_s) else self.written_v
+
+    def expired(self, now_s):
+        """Is the output at 0 V at ``now_s`` [s]? Trips it if a sample has waited for its
+        answer longer than ``timeout_s`` by then (the DAQ's clock runs whoever looks)."""
         silent = self.asked_s is not None and now_s - self.asked_s > self.timeout_s
-        if (self.held > self.periods or silent) and not self.tripped:
+        if silent and self.held is not None:
+            self._trip()
+        return self.tripped
+
+    def _trip(self):
+        if not self.tripped:
             self.tripped = True
             self.trips += 1
-        return 0.0 if self.tripped else self.written_v

@@ -22,6 +22,7 @@ COLUMNS = ('stamp_ns', 'base_acceleration_m_per_s2', 'tip_displacement_m', 'sens
            'sensor_voltage_v', 'sensor_clipped', 'laser_m', 'laser_out_of_range',
            'command_v', 'applied_v', 'wake_late_ns', 'write_latency_ns')
 COLUMN = {name: i for i, name in enumerate(COLUMNS)}
+DAQ_WATCHDOG_FAULT = "the DAQ's output watchdog expired: the loop was silent longer than its hold"
 
 
 class Inbox:
@@ -65,7 +66,7 @@ class RigLoop:
         self.changes = []  #: (sample index, node, values) of every change applied
         self.k = 0  #: periods run
         self._applied_v = 0.0
-        self._backend_fault = ''
+        self._backend_fault = ''  #: the backend's reason in force ('' while it is healthy)
 
     def _answer(self, applied_v, _stamp_ns):
         self._applied_v = applied_v
@@ -78,8 +79,25 @@ class RigLoop:
                 self.changes.append((self.k, node, values))
             else:
                 _, service, reply = message
-                reply(*self.driver.service(service) if service in DRIVER_SERVICES
-                      else (False, f'unknown service {service!r}'))
+                reply(*self._call(service))
+
+    def _call(self, service):
+        if service not in DRIVER_SERVICES:
+            return False, f'unknown service {service!r}'
+        if service == 'arm' and self.backend.fault:
+            return False, f'refused: the backend is in fault: {self.backend.fault}'
+        return self.driver.service(service)
+
+    def _watch_backend(self):
+        """Latch the driver's fault on each new reason the backend cannot go on, and an
+        expired DAQ watchdog among them: the output is at 0 V behind the driver's back,
+        which must ramp its own output there (its 0 V write releases the DAQ) and stay."""
+        backend = self.backend
+        fault = backend.fault or (DAQ_WATCHDOG_FAULT if backend.watchdog_expired else '')
+        if fault != self._backend_fault:
+            self._backend_fault = fault
+            if fault:
+                self.driver.core.fault(fault)
 
     def core_of(self, node):
         """The core that takes ``node``'s parameter changes (``apply(values)``)."""
@@ -97,9 +115,7 @@ class RigLoop:
         ticker = self.driver.ticker
         ticker.on_clock(stamp)
         ticker.on_command(stamp, command_v)
-        if self.backend.fault and not self._backend_fault:
-            self._backend_fault = self.backend.fault
-            self.driver.core.fault(self.backend.fault)
+        self._watch_backend()
         self.backend.write(self._applied_v)
         row[:10] = (stamp, reading.base_acceleration_m_per_s2, reading.tip_displacement_m,
                     reading.sensor_charge_c, sensor_v, clipped, laser_m, not in_range,
