@@ -255,7 +255,10 @@ class ActuatorSafety:
         Nothing jumps: the slew bound always applies relative to the previous output. If
         the user limit is lowered below the present output, the output ramps down at the
         slew rate and is within the new limit after at most
-        ``ceil((|applied| - limit) / max_step_v) + 1`` ticks.
+        ``ceil((|applied| - limit) / step) + 1`` ticks, where ``step`` is the slew step on
+        the DAC grid, ``floor(max_step_v / code_step_v) * code_step_v``: a tick moves by
+        whole codes within the slew bound (a ramp to 0 V likewise takes
+        ``ceil(|applied| / step)`` ticks, not ``ceil(|applied| / max_step_v)``).
         """
         unknown = sorted(set(changes) - set(_RUNTIME_FIELDS))
         if unknown:

@@ -108,6 +108,7 @@ class RigLoop:
         columns, and returns the applied voltage [V] written."""
         self._take_handoffs()
         reading = self.backend.read()
+        self._watch_backend()  # before the tick: a fault acts in the period it is seen
         stamp = reading.k * self.period_ns
         sensor_v, clipped = self.acquisition.step(reading.sensor_charge_c)
         laser_m, in_range = self.laser.measure(stamp, reading.tip_displacement_m)
@@ -115,7 +116,6 @@ class RigLoop:
         ticker = self.driver.ticker
         ticker.on_clock(stamp)
         ticker.on_command(stamp, command_v)
-        self._watch_backend()
         self.backend.write(self._applied_v)
         row[:10] = (stamp, reading.base_acceleration_m_per_s2, reading.tip_displacement_m,
                     reading.sensor_charge_c, sensor_v, clipped, laser_m, not in_range,

@@ -50,10 +50,12 @@ class ProcessInbox:
 
 class Watch:
     """Run before each period: heartbeats both ways, the sample each change acted from,
-    the cores' diagnostics now and then, and the ROS side's ``stop``."""
+    the cores' diagnostics now and then, and the ROS side's ``stop``; ``clock()`` [ns] is
+    the steady clock both sides stamp their heartbeats with."""
 
-    def __init__(self, shared, loop, inbox, rate_hz, ros_timeout_s):
+    def __init__(self, shared, loop, inbox, rate_hz, ros_timeout_s, clock=time.monotonic_ns):
         self.shared, self.loop, self.inbox = shared, loop, inbox
+        self.clock = clock
         self.words = shared.words
         self.timeout_ns = round(ros_timeout_s * 1e9)
         self.status_periods = max(1, round(STATUS_PERIOD_S * rate_hz))
@@ -64,7 +66,7 @@ class Watch:
 
     def __call__(self):
         loop, words = self.loop, self.words
-        now = time.monotonic_ns()
+        now = self.clock()
         words[LOOP_ALIVE_NS] = now
         words[SAMPLES_DONE] = loop.k
         if self.ros_lost is not None:

@@ -7,6 +7,7 @@ import numpy as np
 
 from shearpiezo_ros.bag import parameters
 from shearpiezo_ros.bag.reader import open_bag
+from shearpiezo_ros.hardware import LoopBackend
 from shearpiezo_ros.rig import loop as rig_loop
 from sim_node.loop_backend import SimulationBackend
 
@@ -59,11 +60,38 @@ def saturating_values():
             'sim_node': {**values['sim_node'], 'disturbance.amplitude_m_per_s2': 20.0}}
 
 
-def ramp_periods(volts, safety):
-    """Ticks of ``safety`` (an ActuatorSafety) from ``volts`` [V] to 0 V at its slew limit.
+def codes_per_tick(safety):
+    """DAC codes ``safety`` (an ActuatorSafety) moves at most in a tick: on the DAC grid a
+    tick moves by whole codes within the slew bound, floor(max_step / code_step) of them,
+    so a slew limit of 2.9 codes a period ramps at 2 codes a period, not 2.9."""
+    return math.floor(safety.max_step_v / safety.code_step_v)
 
-    On the DAC grid a tick moves by whole codes within the slew bound: by
-    floor(max_step / code_step) codes, not max_step, so a slew limit of 2.9 codes a period
-    ramps at 2 codes a period."""
-    codes_per_tick = math.floor(safety.max_step_v / safety.code_step_v)
-    return math.ceil(round(abs(volts) / safety.code_step_v) / codes_per_tick)
+
+def ramp_periods(volts, safety):
+    """Ticks of ``safety`` from ``volts`` [V] (on its grid) to 0 V at its slew limit."""
+    return math.ceil(round(abs(volts) / safety.code_step_v) / codes_per_tick(safety))
+
+
+class FaultInjecting(LoopBackend):
+    """``backend`` with a ``fault`` the test sets."""
+
+    def __init__(self, backend):
+        self.backend = backend
+        self.fault = ''
+
+    @property
+    def watchdog_expired(self):
+        return self.backend.watchdog_expired
+
+    @property
+    def output_v(self):
+        return self.backend.output_v
+
+    def read(self):
+        return self.backend.read()
+
+    def write(self, volts):
+        self.backend.write(volts)
+
+    def close(self):
+        self.backend.close()

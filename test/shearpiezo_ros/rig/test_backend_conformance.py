@@ -10,10 +10,10 @@ import time
 import numpy as np
 import pytest
 from harness.processes import wait_until
-from shipped_loop import ramp_periods, saturating_values, shipped_values, simulation_backend
+from shipped_loop import (FaultInjecting, ramp_periods, saturating_values, shipped_values,
+                          simulation_backend)
 
 from shearpiezo_ros.actuator_safety import ArmState
-from shearpiezo_ros.hardware import LoopBackend
 from shearpiezo_ros.rig import loop as rig_loop
 
 RATE_HZ = shipped_values()['actuator_driver']['sample_rate_hz']
@@ -36,33 +36,21 @@ def simulation(sample_rate_hz, daq_watchdog_periods):
 BACKENDS = [pytest.param(simulation, id='simulation')]
 
 
-class FaultInjecting(LoopBackend):
-    """``backend`` with a ``fault`` the test sets."""
-
-    def __init__(self, backend):
-        self.backend = backend
-        self.fault = ''
-
-    @property
-    def watchdog_expired(self):
-        return self.backend.watchdog_expired
-
-    @property
-    def output_v(self):
-        return self.backend.output_v
-
-    def read(self):
-        return self.backend.read()
-
-    def write(self, volts):
-        self.backend.write(volts)
-
-    def close(self):
-        self.backend.close()
-
-
 def hold_s(periods):
     return periods / RATE_HZ
+
+
+def holding_40_v(factory, periods):
+    """A new backend whose DAQ holds 40 V written in its first period."""
+    backend = factory(RATE_HZ, periods)
+    backend.read()
+    backend.write(40.0)
+    return backend
+
+
+def wait_for_expiry(backend, periods):
+    wait_until(lambda: backend.watchdog_expired, EXPIRY_DEADLINE_S,
+               interval=hold_s(periods) / 5, what='the DAQ watchdog expired')
 
 
 def written_and_read_back(backend, volts, periods):
@@ -130,8 +118,7 @@ def test_a_backend_not_written_for_its_periods_holds_0_v(factory, read_again):
     written = time.monotonic()
     if read_again:  # the loop hangs between a period's read and its write
         backend.read()
-    wait_until(lambda: backend.watchdog_expired, EXPIRY_DEADLINE_S,
-               interval=hold_s(SHORT_HOLD_PERIODS) / 5, what='the DAQ watchdog expired')
+    wait_for_expiry(backend, SHORT_HOLD_PERIODS)
     assert time.monotonic() - written > hold_s(SHORT_HOLD_PERIODS)
     assert backend.output_v == 0.0
     backend.close()
@@ -140,9 +127,7 @@ def test_a_backend_not_written_for_its_periods_holds_0_v(factory, read_again):
 @pytest.mark.parametrize('factory', BACKENDS)
 def test_a_late_write_finds_the_watchdog_expired(factory):
     """The loop came back after the hold ran out: the DAQ holds 0 V, not the late value."""
-    backend = factory(RATE_HZ, SHORT_HOLD_PERIODS)
-    backend.read()
-    backend.write(40.0)
+    backend = holding_40_v(factory, SHORT_HOLD_PERIODS)
     backend.read()
     time.sleep(2 * hold_s(SHORT_HOLD_PERIODS))  # the loop hung longer than the hold
     backend.write(41.0)
@@ -153,11 +138,8 @@ def test_a_late_write_finds_the_watchdog_expired(factory):
 
 @pytest.mark.parametrize('factory', BACKENDS)
 def test_only_an_exact_0_v_write_releases_the_watchdog(factory):
-    backend = factory(RATE_HZ, MEDIUM_HOLD_PERIODS)
-    backend.read()
-    backend.write(40.0)
-    wait_until(lambda: backend.watchdog_expired, EXPIRY_DEADLINE_S,
-               interval=hold_s(MEDIUM_HOLD_PERIODS) / 5, what='the DAQ watchdog expired')
+    backend = holding_40_v(factory, MEDIUM_HOLD_PERIODS)
+    wait_for_expiry(backend, MEDIUM_HOLD_PERIODS)
     for volts in (40.0, 5e-324, -1e-12):  # a stale voltage, or nearly 0 V, is no release
         assert written_and_read_back(backend, [volts], MEDIUM_HOLD_PERIODS) == (0.0, True)
     assert written_and_read_back(backend, [0.0], MEDIUM_HOLD_PERIODS) == (0.0, False)
@@ -180,6 +162,7 @@ def faulted_loop(factory):
     loop = loop_of(FaultInjecting(factory(RATE_HZ, LONG_HOLD_PERIODS)), saturating_values())
     applied = run_periods(loop, 400)
     assert np.abs(applied).max() > 150.0  # the PPF drives the actuator hard
+    assert applied[-1] != 0.0
     loop.backend.fault = 'the DAQ reports a broken sample clock'
     return loop, abs(applied[-1])
 
@@ -194,8 +177,7 @@ def test_a_backend_fault_latches_the_drivers_fault_and_ramps_to_0_v(factory):
         periods += 1
         assert safety.state is ArmState.FAULT
         assert safety.status.fault_reason == 'the DAQ reports a broken sample clock'
-    # latched in the period it was seen, acting from the next one
-    assert periods <= ramp_periods(held_v, safety) + 1
+    assert periods == ramp_periods(held_v, safety)  # from the period it was seen on
     assert loop.backend.output_v == 0.0
     assert np.all(run_periods(loop, 50) == 0.0)
     loop.backend.close()
