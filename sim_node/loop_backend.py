@@ -1,6 +1,7 @@
 """The ``simulation`` backend of the rig loop: sim_node's SimulatedRig and DAQ output
 watchdog stepped inside the loop, one sample per read/write, built from sim_node's own
 parameter values (model, ``damping.zeta1``, ``disturbance.*``, ``daq_watchdog_periods``)."""
+import math
 import time
 
 from shearpiezo_ros.hardware import LoopBackend
@@ -17,14 +18,18 @@ class SimulationBackend(LoopBackend):
         sim_node's parameter values (``sim_node.node.SimNode`` declares them).
     sample_rate_hz : float
         The loop's rate [Hz].
+    paced : bool
+        The loop runs in real time: the DAQ's hold is also ``daq_watchdog_periods`` of wall
+        time, as its hardware clock's. Unpaced, time is the samples' only, and a loop
+        stalled by the machine's load must not change the run.
     """
 
-    def __init__(self, values, sample_rate_hz):
+    def __init__(self, values, sample_rate_hz, paced=True):
         model = beam_model(values)
         self.rig = SimulatedRig(model, sample_rate_hz, disturbance_spec(values, model))
         periods = values['daq_watchdog_periods']
-        # the loop writes every period: the DAQ's wall-time bound is its hardware clock's
-        self.daq = DaqOutputWatchdog(periods, daq_wall_timeout_s(periods, sample_rate_hz, 0.0))
+        wall_s = daq_wall_timeout_s(periods, sample_rate_hz, 0.0) if paced else math.inf
+        self.daq = DaqOutputWatchdog(periods, wall_s)
         self.closed = False
 
     @property

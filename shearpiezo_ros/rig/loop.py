@@ -74,12 +74,21 @@ class RigLoop:
     def _take_handoffs(self):
         for message in self.inbox.take():
             if message[0] == 'apply':
-                _, node, values = message
-                self.core_of(node).apply(values)
-                self.changes.append((self.k, node, values))
+                self._apply(*message[1:])
             else:
                 _, service, reply = message
                 reply(*self._call(service))
+
+    def _apply(self, node, values):
+        """A change the node accepted; should the loop's core refuse it (it checks the
+        same way, so it should not), the loop does not run on values nobody sees: the
+        driver latches a fault naming the change."""
+        try:
+            self.core_of(node).apply(values)
+        except (ValueError, TypeError) as error:
+            self.driver.core.fault(f'the loop refused {node}\'s change: {error}')
+            return
+        self.changes.append((self.k, node, values))
 
     def _call(self, service):
         if service not in DRIVER_SERVICES:

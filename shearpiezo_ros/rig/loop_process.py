@@ -116,7 +116,7 @@ def run(shared, config):
     inbox = ProcessInbox(shared)
     for signum in (signal.SIGINT, signal.SIGTERM):  # a stop signal ends the run as 'stop'
         signal.signal(signum, lambda *_: setattr(inbox, 'stop_requested', True))
-    loop = rig_loop.RigLoop(SimulationBackend(config['sim_values'], rate_hz),
+    loop = rig_loop.RigLoop(SimulationBackend(config['sim_values'], rate_hz, config['pace']),
                             config['values'], inbox)
     watch = Watch(shared, loop, inbox, rate_hz, config['ros_timeout_s'])
     shared.rows.fill(0.0)  # its pages in memory now, not one fault every 42 periods

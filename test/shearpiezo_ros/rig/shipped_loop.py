@@ -29,9 +29,11 @@ def shipped_values():
     return {**initial, 'sim_node': {**SIM_ADDED_SINCE, **initial['sim_node']}}
 
 
-def simulation_backend(sim_values):
-    """The simulation backend of sim_node's ``sim_values``, at their rate."""
-    return SimulationBackend(sim_values, sim_values['sample_rate_hz'])
+def simulation_backend(sim_values, paced=False):
+    """The simulation backend of sim_node's ``sim_values``, at their rate; unpaced unless
+    ``paced`` (then the DAQ's hold is also wall time: a test stalled by the machine's load
+    would otherwise trip it)."""
+    return SimulationBackend(sim_values, sim_values['sample_rate_hz'], paced)
 
 
 def run_as_logged(bag, samples):

@@ -28,7 +28,7 @@ READ_BACK_ATTEMPTS = 5
 def simulation(sample_rate_hz, daq_watchdog_periods):
     values = {**shipped_values()['sim_node'], 'sample_rate_hz': sample_rate_hz,
               'daq_watchdog_periods': daq_watchdog_periods}
-    return simulation_backend(values)
+    return simulation_backend(values, paced=True)
 
 
 # Every backend the loop can run: a hardware backend adds its factory here,

@@ -6,7 +6,7 @@ given the same change at the same sample, must compute every recorded sample bit
 """
 import numpy as np
 import pytest
-from shipped_loop import SHIPPED, run_as_logged
+from shipped_loop import SHIPPED, logged_values, run_as_logged
 
 from shearpiezo_ros.bag.reader import open_bag
 from shearpiezo_ros.rig import loop as rig_loop
@@ -55,3 +55,15 @@ def test_a_service_call_acts_at_the_next_period_and_ramps_to_zero(service, state
     if periods is not None:  # at the slew limit: |V| / (slew / rate) periods, rounded up
         held = abs(rows[-1, rig_loop.COLUMN['applied_v']])
         assert periods <= np.ceil(held / (1e5 / 2000.0)) + 1
+
+
+def test_a_change_the_loops_core_refuses_faults_the_driver_instead_of_running_on():
+    """The nodes check a change with the same cores, so this should never come; if it
+    does, the loop does not run on values other than those the node shows."""
+    loop, _ = run_as_logged(open_bag(SHIPPED), 10)
+    bad = {**logged_values(open_bag(SHIPPED))[0]['ppf_controller'], 'gain': 5.0}
+    loop.inbox.put(('apply', 'ppf_controller', bad))
+    loop.step(np.zeros(len(rig_loop.COLUMNS)))
+    status = loop.driver.safety.status
+    assert status.state.name == 'FAULT' and "refused ppf_controller's change" in \
+        status.fault_reason and loop.changes == [] and loop.ppf.controller.params.gain != 5.0
