@@ -13,8 +13,9 @@ TEST_WORKERS ?= 2
 
 .PHONY: demo test check install lock bench clean
 
+# On the rig loop: the lockstep graph's samples bit for bit, in a quarter of the time.
 demo: $(VENV)/.installed
-	$(BIN)/shearpiezo demo
+	$(BIN)/shearpiezo demo --loop
 
 # The whole suite: what CI runs and the README's test command.
 test: $(VENV)/.installed

@@ -36,6 +36,9 @@ def register(subparsers):
                         help='base sine amplitude [m/s^2] of the time response (default '
                              '0.1, the tuner\'s design level; the paper\'s 1 saturates the '
                              '200 V amplifier)')
+    parser.add_argument('--loop', action='store_true',
+                        help='run on the rig loop instead of the composed graph: the same '
+                             'samples bit for bit, as fast as the cores go')
     parser.add_argument('--out', help='output directory (default out/demo/)')
     parser.set_defaults(func=run, name='demo')
 
@@ -120,7 +123,7 @@ def run(args):
             print(f'  {key}: {value}')
         from shearpiezo_ros.experiments import demo
         plan = demo.Plan(amplitude_m_per_s2=args.amplitude, event_s=args.duration / 2,
-                         duration_s=args.duration, hand_gain=args.gain)
+                         duration_s=args.duration, hand_gain=args.gain, loop=args.loop)
         _print_plan(plan)
         started = time.monotonic()
         try:
@@ -136,7 +139,9 @@ def _print_plan(plan):
     from shearpiezo_ros.experiments import demo, frf, tuner
     f_stop = frf.sweep_stop_hz(1000.0, plan.sample_rate_hz)[0]
     bounds = tuner.Constraints()
-    print(f'\nOn the composed lockstep graph at {plan.sample_rate_hz:g} Hz, at zeta1 = '
+    where = ('the rig loop (the lockstep graph\'s samples bit for bit, as fast as the cores '
+             'go)' if plan.loop else 'the composed lockstep graph')
+    print(f'\nOn {where} at {plan.sample_rate_hz:g} Hz, at zeta1 = '
           f'{demo.ZETAS[0]:g} (the rig) and {demo.ZETAS[1]:g} (the paper\'s lowered damping):')
     print(f'  identify: actuator log chirp {plan.identify_amplitude_v:g} V, 1 to {f_stop:g} Hz '
           f'(at most 0.4 x the sample rate; the paper swept to 1000 Hz at 10 kHz), '

@@ -64,6 +64,9 @@ def register(subparsers):
         p = sub.add_parser(name, help=text)
         p.add_argument('--model-only', action='store_true',
                        help='figures from the reduced model, no graph (fast)')
+        p.add_argument('--loop', action='store_true',
+                       help='run on the rig loop instead of the graph: the same samples bit '
+                            'for bit, as fast as the cores go (simulation)')
         p.add_argument('--json', action='store_true', help='print the summary as JSON')
         p.add_argument('--out', help=f'output directory (default out/{name}/)')
         p.add_argument('--zeta1', type=str, default=None,

@@ -48,13 +48,14 @@ class Plan:
     event_s: float = 6.0
     duration_s: float = 12.0
     hand_gain: float = identify.PAPER_GAIN
+    loop: bool = False
 
 
 def _identify(plan, zeta, progress, bag):
     model = model_only.load(zeta1=zeta)
     plant, est, f_stop, note, wall = drivers.identify_run(
         plan.sample_rate_hz, zeta, plan.identify_amplitude_v, plan.identify_period_s,
-        plan.identify_periods, progress, bag)
+        plan.identify_periods, progress, bag, plan.loop)
     ident = identify.figures(plant.frequencies_hz, plant.h12, plant.h22,
                              model_only.corner_hz(model))
     return model, plant, est, f_stop, note, ident, wall
@@ -65,9 +66,10 @@ def _time_responses(plan, zeta, settings, progress, bags):
     args = (plan.sample_rate_hz, zeta)
     timing = (plan.amplitude_m_per_s2, plan.event_s, plan.duration_s)
     off = drivers.time_response_run('settle_off', *args, settings['paper'], *timing,
-                                    progress.run(), bags('settle_off'))
+                                    progress.run(), bags('settle_off'), plan.loop)
     runs = {key: tuple(drivers.time_response_run(kind, *args, params, *timing,
-                                                 progress.run(), bags(f'{kind}_{key}'))
+                                                 progress.run(), bags(f'{kind}_{key}'),
+                                                 plan.loop)
                        for kind in ('switch', 'settle_on'))
             for key, params in settings.items()}
     return runs, off

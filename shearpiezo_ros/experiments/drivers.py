@@ -55,7 +55,8 @@ def _series(rec, spec, topic):
 
 
 # -- identify ---------------------------------------------------------------------------
-def identify_run(sample_rate_hz, zeta1, amplitude_v, period_s, periods, progress, bag=None):
+def identify_run(sample_rate_hz, zeta1, amplitude_v, period_s, periods, progress, bag=None,
+                 on_loop=False):
     """Actuator chirp (``periods`` x ``period_s``), then a base chirp and its decay (2
     periods), in one graph run (its bag at ``bag``, if given). Returns the identified
     PlantFrf on the 1/period grid, the H12/H22 estimates, the sweep's stop frequency and
@@ -71,7 +72,8 @@ def identify_run(sample_rate_hz, zeta1, amplitude_v, period_s, periods, progress
                      disturbance={'mode': 'chirp', 'sweep': 'log', 'f0_hz': 1.0,
                                   'f1_hz': f_stop, 'amplitude_m_per_s2': 1.0,
                                   'duration_s': period_s,
-                                  'start_s': base_start / sample_rate_hz}, bag=bag)
+                                  'start_s': base_start / sample_rate_hz}, bag=bag,
+                     on_loop=on_loop)
     rec = graph.run(spec, progress)
     applied, sensor, tip, base = (_series(rec, spec, t) for t in (
         topics.ACTUATOR_APPLIED, topics.SENSOR_VOLTAGE, topics.TIP_LASER,
@@ -122,7 +124,7 @@ def run_identify(opts, report):
     plant, est, f_stop, note, wall = identify_run(opts.sample_rate, opts.zeta1,
                                                   opts.amplitude, opts.period, opts.periods,
                                                   Progress(report, 1).run(),
-                                                  bag_path(opts, 'identify'))
+                                                  bag_path(opts, 'identify'), opts.loop)
     notes += [note] if note else []
     measured = _ident_figures(identify.figures(plant.frequencies_hz, plant.h12, plant.h22,
                                                corner))
@@ -151,7 +153,7 @@ def _peak_figures(f, open_tip, closed_tip, open_sensor, closed_sensor, f1):
 
 
 def closed_loop_run(sample_rate_hz, zeta1, ppf, base_amplitude, period_s, inject_v, progress,
-                    before_start=None, bag=None):
+                    before_start=None, bag=None, on_loop=False):
     """Base log chirp (one period, then one of decay), then, if ``inject_v``, an actuator
     chirp added to the PPF command (one period and one of decay). Returns the transient
     FRFs z2/z1'' and V_s/r on a 4x zero-padded grid (V_s/r None without injection),
@@ -168,7 +170,7 @@ def closed_loop_run(sample_rate_hz, zeta1, ppf, base_amplitude, period_s, inject
                      zeta1=zeta1, excitation_v=r, ppf=ppf, before_start=before_start,
                      disturbance={'mode': 'chirp', 'sweep': 'log', 'f0_hz': 1.0,
                                   'f1_hz': f_stop, 'amplitude_m_per_s2': base_amplitude,
-                                  'duration_s': period_s}, bag=bag)
+                                  'duration_s': period_s}, bag=bag, on_loop=on_loop)
     rec = graph.run(spec, progress)
     base, tip, sensor, command = (_series(rec, spec, t) for t in (
         topics.BASE_ACCELERATION, topics.TIP_LASER, topics.SENSOR_VOLTAGE,
@@ -217,7 +219,8 @@ def run_gains(opts, report):
                 curves[g] = closed_loop_run(opts.sample_rate, zeta, _ppf(params, g > 0),
                                             amplitude, opts.period, INJECTION_V,
                                             progress.run(),
-                                            bag=bag_path(opts, f'zeta{zeta:g}_g{g:g}'))
+                                            bag=bag_path(opts, f'zeta{zeta:g}_g{g:g}'),
+                                            on_loop=opts.loop)
                 walls.append(curves[g][3])
             steps = abs(closed_loop.band_peak(plants[zeta].frequencies_hz, plants[zeta].h22,
                                               f1)[0]) * INJECTION_V / ADC_STEP_V
@@ -272,7 +275,7 @@ TIME_RESPONSE_RUNS = ('switch', 'settle_off', 'settle_on')
 
 
 def time_response_run(kind, sample_rate_hz, zeta1, params, amplitude, event_s, duration_s,
-                      progress, bag=None):
+                      progress, bag=None, on_loop=False):
     """One run of :data:`TIME_RESPONSE_RUNS` on the graph (its bag at ``bag``, if given),
     as a dict of per-sample arrays: 'time_s', 'tip_m', 'command_v', 'applied_v', and
     'wall_s'."""
@@ -283,7 +286,7 @@ def time_response_run(kind, sample_rate_hz, zeta1, params, amplitude, event_s, d
     spec = graph.Run(duration_s=duration_s, sample_rate_hz=sample_rate_hz, zeta1=zeta1,
                      disturbance={'mode': 'sine', 'amplitude_m_per_s2': amplitude,
                                   'frequency_hz': 0.0, 'stop_s': stop_s},
-                     ppf=_ppf(params, enabled), switches=switches, bag=bag)
+                     ppf=_ppf(params, enabled), switches=switches, bag=bag, on_loop=on_loop)
     rec = graph.run(spec, progress)
     n = int(math.floor(duration_s * sample_rate_hz))
     return {'time_s': np.arange(n) / sample_rate_hz,
@@ -294,11 +297,12 @@ def time_response_run(kind, sample_rate_hz, zeta1, params, amplitude, event_s, d
 
 
 def time_response_runs(sample_rate_hz, zeta1, params, amplitude, event_s, duration_s,
-                       progress, bags=None):
+                       progress, bags=None, on_loop=False):
     """The three runs of :data:`TIME_RESPONSE_RUNS`, in that order; ``bags(kind)`` names
     each run's bag (None: scratch bags)."""
     return [time_response_run(kind, sample_rate_hz, zeta1, params, amplitude, event_s,
-                              duration_s, progress.run(), bags(kind) if bags else None)
+                              duration_s, progress.run(), bags(kind) if bags else None,
+                              on_loop)
             for kind in TIME_RESPONSE_RUNS]
 
 
@@ -316,7 +320,7 @@ def run_time_response(opts, report):
         params = identify.paper_setting(pred['f1_hz'], model.h0_v_per_v, opts.gain)
         runs = time_response_runs(opts.sample_rate, zeta, params, opts.amplitude,
                                   opts.switch_at, opts.duration, Progress(report, 3),
-                                  lambda kind: bag_path(opts, kind))
+                                  lambda kind: bag_path(opts, kind), opts.loop)
         figures['measured'] = time_response.figures(*runs, opts.switch_at, opts.duration,
                                                     VOLTAGE_LIMIT_V)
         figures['wall_s'] = float(sum(r['wall_s'] for r in runs))
@@ -371,7 +375,7 @@ def run_tune(opts, report):
     else:
         plant, _, _, note, wall = identify_run(opts.sample_rate, zeta, opts.amplitude,
                                                opts.period, opts.periods, progress.run(),
-                                               bag_path(opts, 'identify'))
+                                               bag_path(opts, 'identify'), opts.loop)
         walls.append(wall)
         notes += [note] if note else []
         ident = identify.figures(plant.frequencies_hz, plant.h12, plant.h22, corner)
@@ -390,7 +394,8 @@ def run_tune(opts, report):
         figures['disturbance_amplitude_m_per_s2'] = amplitude
         open_tip, _, _, wall = closed_loop_run(opts.sample_rate, zeta, {}, amplitude,
                                                opts.period, 0.0, progress.run(),
-                                               bag=bag_path(opts, 'open_loop'))
+                                               bag=bag_path(opts, 'open_loop'),
+                                               on_loop=opts.loop)
         walls.append(wall)
         f = open_tip.frequencies_hz
         for key, params in (('tuned', tuned), ('paper', paper)):
@@ -398,7 +403,7 @@ def run_tune(opts, report):
             tip, _, peak_v, wall = closed_loop_run(
                 opts.sample_rate, zeta, {}, amplitude, opts.period, 0.0, progress.run(),
                 before_start=_apply_and_read_back(params, readback),
-                bag=bag_path(opts, key))
+                bag=bag_path(opts, key), on_loop=opts.loop)
             walls.append(wall)
             figures[key]['measured'] = {
                 'peak_reduction_db': closed_loop.peak_reduction_db(f, open_tip.response,

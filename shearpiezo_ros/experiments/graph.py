@@ -68,6 +68,9 @@ class Run:
         Where the run's bag goes (a directory that does not exist yet); it is written
         beside it and moved there only once the run completed. None: the bag is scratch,
         deleted once read back.
+    on_loop : bool
+        Run on the rig loop (:mod:`.loop_runner`, the same samples bit for bit, as fast
+        as the cores go) instead of the graph.
     before_start : callable or None
         ``before_start(node)``, called in a thread once the graph is up and before the
         first sample (the loop starts only after it returns); ``node`` is an rclpy node
@@ -83,6 +86,7 @@ class Run:
     switches: tuple = ()
     before_start: object = None
     bag: str = None
+    on_loop: bool = False
 
 
 class ExcitationNode(Node):
@@ -155,7 +159,7 @@ def recorder(bag_path, recorded=BAG_TOPICS):
     composed in the run's executor; it closes the bag when the graph stops."""
     from shearpiezo_ros.nodes.bag_recorder import BagRecorder
     names = ','.join(t.name for t in recorded)
-    return BagRecorder(parameter_overrides=_overrides({'output': str(bag_path),
+    return BagRecorder(parameter_overrides=overrides({'output': str(bag_path),
                                                        'topics': names}),
                        cli_args=['--ros-args', '-r', f'__node:={RECORDER_NAME}'])
 
@@ -216,8 +220,20 @@ def _switcher(node, ppf, switches):
                              raw=True)
 
 
-def _overrides(values):
+def overrides(values):
+    """rclpy Parameters of ``{name: value}``."""
     return [Parameter(k, value=v) for k, v in values.items()]
+
+
+def sim_overrides(spec):
+    """sim_node's values for ``spec``: lockstep, its duration, disturbance and damping."""
+    sim = {'lockstep': True, 'duration_s': float(spec.duration_s),
+           **{f'disturbance.{k}': v for k, v in spec.disturbance.items()}}
+    if spec.zeta1 is not None:  # sim_node re-discretises the model with it at start
+        sim['damping.zeta1'] = float(spec.zeta1)
+    if 'disturbance.mode' not in sim:
+        sim['disturbance.mode'] = 'off'
+    return sim
 
 
 def run(spec, progress=None):
@@ -239,6 +255,9 @@ def run(spec, progress=None):
     KeyboardInterrupt
         If SIGINT or SIGTERM stopped the graph before sim_node's duration ended.
     """
+    if spec.on_loop:
+        from shearpiezo_ros.experiments import loop_runner
+        return loop_runner.run(spec, progress)
     scratch_parent = None
     if spec.bag is not None:  # the scratch bag beside its place: moved there by a rename
         scratch_parent = os.path.dirname(os.path.abspath(spec.bag))
@@ -260,18 +279,13 @@ def run(spec, progress=None):
 def _spin(spec, bag_path, progress):
     """Build the graph, spin it to its end; (wall time [s], completed, [hook error])."""
     rate = [Parameter('sample_rate_hz', value=float(spec.sample_rate_hz))]
-    sim = {'lockstep': True, 'duration_s': float(spec.duration_s),
-           **{f'disturbance.{k}': v for k, v in spec.disturbance.items()}}
-    if spec.zeta1 is not None:  # sim_node re-discretises the model with it at start
-        sim['damping.zeta1'] = float(spec.zeta1)
-    if 'disturbance.mode' not in sim:
-        sim['disturbance.mode'] = 'off'
+    sim = sim_overrides(spec)
     with graph_nodes.initialised(paths.config_path('sim_rig.yaml')):
         for name in QUIET_LOGGERS:
             rclpy.logging.set_logger_level(name, rclpy.logging.LoggingSeverity.WARN)
         nodes = [cls(parameter_overrides=rate) for cls in (
             graph_nodes.ActuatorDriver, graph_nodes.SensorAcquisition, graph_nodes.TipLaser)]
-        sim_node = graph_nodes.SimNode(parameter_overrides=rate + _overrides(sim))
+        sim_node = graph_nodes.SimNode(parameter_overrides=rate + overrides(sim))
         nodes.append(sim_node)
         excitation = ExcitationNode(spec.excitation_v, spec.sample_rate_hz,
                                     relay=spec.ppf is not None)
@@ -279,7 +293,7 @@ def _spin(spec, bag_path, progress):
         ppf = None
         if spec.ppf is not None:
             remap = f'{topics.ACTUATOR_COMMAND.name}:={topics.EXPERIMENT_PPF_COMMAND.name}'
-            ppf = graph_nodes.PpfControllerNode(parameter_overrides=rate + _overrides(spec.ppf),
+            ppf = graph_nodes.PpfControllerNode(parameter_overrides=rate + overrides(spec.ppf),
                                                 cli_args=['--ros-args', '-r', remap])
             nodes.append(ppf)
         rec = recorder(bag_path)

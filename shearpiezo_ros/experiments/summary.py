@@ -82,6 +82,7 @@ SETTINGS = {
     'identify_amplitude_v': 'identification chirp amplitude [V]',
     'event_s': 'PPF switch-on and sine stop time [s]',
     'hand_gain': 'PPF gain g of the hand setting [-]',
+    'loop': 'run on the rig loop (the graph\'s samples bit for bit) instead of the graph',
 }
 # Command-line option (argparse dest) -> setting, where the option's name has no unit.
 _OPTION_SETTINGS = {'sample_rate': 'sample_rate_hz', 'period': 'period_s',

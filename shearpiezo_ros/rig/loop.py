@@ -53,9 +53,12 @@ class RigLoop:
     inbox : Inbox or None
         Messages ``('apply', node, values)`` and ``('call', service, reply)``;
         ``reply(success, message)`` is called from the loop.
+    excitation_v : array_like or None
+        A voltage [V] added to the command of sample k (0 after its end), as the
+        experiments' excitation node adds it in the graph; None: the PPF's command alone.
     """
 
-    def __init__(self, backend, values, inbox=None):
+    def __init__(self, backend, values, inbox=None, excitation_v=None):
         self.backend = backend
         self.acquisition = Acquisition(values['sensor_acquisition'])
         self.laser = Laser(values['tip_laser'])
@@ -65,6 +68,8 @@ class RigLoop:
         self.inbox = inbox or Inbox()
         self.changes = []  #: (sample index, node, values) of every change applied
         self.k = 0  #: periods run
+        self._excitation = None if excitation_v is None else [
+            float(u) for u in np.asarray(excitation_v, float)]
         self._applied_v = 0.0
         self._backend_fault = ''  #: the backend's reason in force ('' while it is healthy)
 
@@ -122,6 +127,9 @@ class RigLoop:
         sensor_v, clipped = self.acquisition.step(reading.sensor_charge_c)
         laser_m, in_range = self.laser.measure(stamp, reading.tip_displacement_m)
         command_v = self.ppf.step(sensor_v)
+        if self._excitation is not None:
+            k, u = reading.k, self._excitation
+            command_v = command_v + (u[k] if k < len(u) else 0.0)
         ticker = self.driver.ticker
         ticker.on_clock(stamp)
         ticker.on_command(stamp, command_v)
