@@ -23,7 +23,6 @@ Run as `make bench`; ``--quick`` (or BENCH_QUICK=1) is a smoke run of a minute o
 DDS stays on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).
 """
 import functools
-import importlib.metadata
 import os
 import re
 import signal
@@ -37,6 +36,7 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 200))
 
 import relay_ring  # noqa: E402  (bench/ is this script's directory)
+from machine import load_average, machine  # noqa: E402
 import yaml  # noqa: E402
 
 SHEARPIEZO = os.path.join(os.path.dirname(sys.executable), 'shearpiezo')
@@ -82,20 +82,6 @@ class Run:
     @property
     def sustained(self):
         return self.misses < MISS_LIMIT * self.samples and self.pace >= PACE_LIMIT
-
-
-# -- the machine -------------------------------------------------------------------
-def machine():
-    """CPU model, cores, Python and rclpy versions."""
-    with open('/proc/cpuinfo') as cpuinfo:
-        model = next((line.split(':', 1)[1].strip() for line in cpuinfo
-                      if line.startswith('model name')), 'unknown cpu')
-    return (f'{model}, {os.cpu_count()} cores, Python {sys.version.split()[0]}, '
-            f'rclpy {importlib.metadata.version("ros-rclpy")}')
-
-
-def load_average():
-    return ' '.join(f'{x:.2f}' for x in os.getloadavg())
 
 
 # -- the graph -----------------------------------------------------------------------

@@ -118,6 +118,7 @@ def test_a_real_call_grants_or_refuses_each_request_in_one_line_without_a_traceb
     granted = json.loads(child.stdout)
     assert child.stderr.splitlines() == granted['refused']
     refused = ' '.join(granted['refused'])
-    assert (granted['policy'], granted['priority']) == ('SCHED_FIFO', 1) or 'SCHED_FIFO 1' in refused
+    assert ((granted['policy'], granted['priority']) == ('SCHED_FIFO', 1)
+            or 'SCHED_FIFO 1' in refused)
     assert granted['memory_locked'] or 'mlockall' in refused
     assert granted['affinity'] == cpus or 'affinity' in refused
