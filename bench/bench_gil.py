@@ -10,14 +10,17 @@ so this measures it (figures printed, nothing asserted), all in one run:
     storm.
 The loop is bench_pacing.run_loop: 10 kHz, 30 us of Python work per period, rig.pacing's
 defaults, ``--duration`` s (20 by default; BENCH_QUICK=1: 2 s) per run. Per run: deadline
-misses, wake-up lateness p50/p99/max, the write's latency p99, the loop thread's CPU, and
-the parameter sets and timer ticks the node handled while the loop ran. ``--json`` prints
-JSON instead of the table.
+misses, wake-up lateness p50/p99/max, the write's latency p99, the CPU of the loop's
+process (in (b) the executor's with it; the loop thread's own is in the JSON), and the
+parameter sets and timer ticks the node handled. ``--json`` prints
+JSON instead of the table. ``--fifo PRIORITY``: the loop's thread (only) at SCHED_FIFO, as
+the rig loop would ask for it; the ROS side stays time-shared.
 
 Each part runs in processes of its own (``--role``); DDS stays on loopback
 (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST): run it inside a network namespace of its own.
 """
 import argparse
+import collections
 import dataclasses
 import json
 import os
@@ -144,9 +147,10 @@ def role_ros_loop(args):
 
 
 def role_storm(args):
-    """set_parameters on the node at STORM_HZ (each waits for its answer) until SIGTERM;
-    also takes the node's state topic, as a recorder would. Prints 'storming' at the
-    first answer, and its counts at the end."""
+    """set_parameters on the node at STORM_HZ until SIGTERM, not waiting for the answers
+    (a slow node falls behind, the storm does not; an answer not back within a second is
+    dropped); also takes the node's state topic, as a recorder would. Prints 'storming' at
+    the first answer, and its counts at the end."""
     rclpy = ros_side()
     from rcl_interfaces.srv import SetParameters
     from rclpy.executors import SingleThreadedExecutor
@@ -154,33 +158,44 @@ def role_storm(args):
 
     from shearpiezo_ros.rig import pacing
     node, stop = rclpy.create_node('gil_bench_storm'), stop_on_sigterm()
-    counts = {'sent': 0, 'answered': 0, 'states': 0}
+    counts = {'sent': 0, 'answered': 0, 'dropped': 0, 'states': 0}
     topic = state_topic()
-    node.create_subscription(topic.type, topic.name,
-                             lambda _: counts.__setitem__('states', counts['states'] + 1),
+    node.create_subscription(topic.type, topic.name, lambda _: count(counts, 'states'),
                              topic.qos)
     client = node.create_client(SetParameters, f'/{NODE}/set_parameters')
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     while not stop.is_set() and not client.wait_for_service(timeout_sec=SPIN_SLICE_S):
         pass
+
+    def answered(_future):
+        if count(counts, 'answered') == 1:
+            print('storming', flush=True)
+
+    pending = collections.deque()
     pacer = pacing.Pacer(STORM_HZ, spin_us=0)
     pacer.start()
     while not stop.is_set():
+        gain = 0.1 + 0.01 * (count(counts, 'sent') % 50)
+        future = client.call_async(SetParameters.Request(
+            parameters=[Parameter('gain', value=gain).to_parameter_msg()]))
+        future.add_done_callback(answered)
+        pending.append(future)
+        while pending and (pending[0].done() or len(pending) > STORM_HZ):
+            if not pending[0].done():
+                client.remove_pending_request(pending[0])
+                count(counts, 'dropped')
+            pending.popleft()
+        while (left_ns := pacer.deadline_ns - time.monotonic_ns()) > 0:  # answers, states
+            executor.spin_once(timeout_sec=left_ns / 1e9)
         pacer.wait()
-        gain = 0.1 + 0.01 * (counts['sent'] % 50)
-        request = SetParameters.Request(
-            parameters=[Parameter('gain', value=gain).to_parameter_msg()])
-        counts['sent'] += 1
-        future = client.call_async(request)
-        executor.spin_until_future_complete(future, timeout_sec=1.0)
-        if future.done():
-            counts['answered'] += 1
-            if counts['answered'] == 1:
-                print('storming', flush=True)
-        else:
-            client.remove_pending_request(future)
     print(json.dumps(counts), flush=True)
+
+
+def count(counts, key):
+    """counts[key] += 1; the new count."""
+    counts[key] += 1
+    return counts[key]
 
 
 def role_loop(args):

@@ -10,8 +10,9 @@
 Per run: deadline misses (a write after the period's end), wake-up lateness p50/p99/max,
 the write's latency after the period's start, and the loop's CPU (process time / wall).
 The work is a fixed count of Python operations calibrated to take ``--work-us`` here.
-``--duration`` s per run (10 by default; BENCH_QUICK=1: 1 s); ``--json`` prints the
-figures as JSON instead of the tables.
+``--duration`` s per run (10 by default; BENCH_QUICK=1: 1 s); ``--fifo PRIORITY`` runs the
+loops at SCHED_FIFO (rig.scheduling; where refused, time-shared, saying so); ``--json``
+prints the figures as JSON instead of the tables.
 """
 import argparse
 import gc

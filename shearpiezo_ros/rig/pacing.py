@@ -21,10 +21,16 @@ PR_SET_TIMERSLACK = 29  # <linux/prctl.h>
 NS_PER_S = 1_000_000_000
 
 SLEEPERS = ('nanosleep', 'sleep')
-# Measured by bench/bench_pacing.py on the 2-core shared machine (see its docstring).
+# From bench/bench_pacing.py at 10 kHz with 30 us of work on the 2-core shared machine.
+# Timer slack 1 ns: time-shared, the kernel's 50 us default slack is the wake-up's p50
+# (58 us; 9 us with 1 ns); SCHED_FIFO threads get no slack anyway. clock_nanosleep on the
+# absolute time and time.sleep measured alike; the former cannot oversleep by a preemption
+# between reading the clock and going to sleep. Spin 20 us: at SCHED_FIFO the wake-up's p99
+# fell from 11-14 us (no spin) to 1-3 us at 54 % CPU; 50 us bought nothing more at 84 %, and
+# a loop near 95 % CPU is stopped for 50 ms a second by the kernel's real-time throttle.
 DEFAULT_SLEEPER = 'nanosleep'
 DEFAULT_TIMER_SLACK_NS = 1
-DEFAULT_SPIN_US = 50.0
+DEFAULT_SPIN_US = 20.0
 
 
 class _Timespec(ctypes.Structure):
