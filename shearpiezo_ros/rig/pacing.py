@@ -23,11 +23,12 @@ NS_PER_S = 1_000_000_000
 SLEEPERS = ('nanosleep', 'sleep')
 # From bench/bench_pacing.py at 10 kHz with 30 us of work on the 2-core shared machine.
 # Timer slack 1 ns: time-shared, the kernel's 50 us default slack is the wake-up's p50
-# (58 us; 9 us with 1 ns); SCHED_FIFO threads get no slack anyway. clock_nanosleep on the
-# absolute time and time.sleep measured alike; the former cannot oversleep by a preemption
-# between reading the clock and going to sleep. Spin 20 us: at SCHED_FIFO the wake-up's p99
-# fell from 11-14 us (no spin) to 1-3 us at 54 % CPU; 50 us bought nothing more at 84 %, and
-# a loop near 95 % CPU is stopped for 50 ms a second by the kernel's real-time throttle.
+# (54-59 us; 4-9 us with 1 ns); SCHED_FIFO threads get no slack anyway. clock_nanosleep on
+# the absolute time and time.sleep measured alike; the former cannot oversleep by a
+# preemption between reading the clock and going to sleep. Spin 20 us: at SCHED_FIFO the
+# wake-up's p50 fell from 4-8 us (no spin) to 0 and its p99 from 11-19 us to 0.1-7 us, at
+# 54 % CPU; 50 us bought nothing more at 85 %, and a loop near 95 % CPU is stopped for
+# 50 ms a second by the kernel's real-time throttle (sched_rt_runtime_us).
 DEFAULT_SLEEPER = 'nanosleep'
 DEFAULT_TIMER_SLACK_NS = 1
 DEFAULT_SPIN_US = 20.0

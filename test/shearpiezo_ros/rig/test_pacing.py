@@ -2,6 +2,8 @@
 catch-up without skipping, the statistics against numpy, and no allocation per period."""
 import ctypes
 import math
+import subprocess
+import sys
 import threading
 import time
 import tracemalloc
@@ -237,3 +239,13 @@ def test_pacing_and_recording_allocate_nothing_that_grows_with_the_periods():
     finally:
         tracemalloc.stop()
     assert after - before < 2_000  # a list of 3000 periods would hold > 24 kB
+
+
+def test_the_rig_modules_load_without_rclpy():
+    """The rig loop's process has no rclpy: its pieces must not pull it in."""
+    child = subprocess.run(
+        [sys.executable, '-c', 'import sys; import shearpiezo_ros.rig.pacing, '
+         'shearpiezo_ros.rig.scheduling; print(sorted(m for m in sys.modules if "rclpy" in m))'],
+        capture_output=True, text=True, timeout=60)
+    assert child.returncode == 0, child.stderr
+    assert child.stdout.strip() == '[]'
