@@ -245,7 +245,9 @@ def test_the_rig_modules_load_without_rclpy():
     """The rig loop's process has no rclpy: its pieces must not pull it in."""
     child = subprocess.run(
         [sys.executable, '-c', 'import sys; import shearpiezo_ros.rig.pacing, '
-         'shearpiezo_ros.rig.scheduling; print(sorted(m for m in sys.modules if "rclpy" in m))'],
+         'shearpiezo_ros.rig.scheduling, shearpiezo_ros.rig.loop_process, '
+         'sim_node.loop_backend, sim_node.model.model_file, sim_node.model.damping; '
+         'print(sorted(m for m in sys.modules if "rclpy" in m))'],
         capture_output=True, text=True, timeout=60)
     assert child.returncode == 0, child.stderr
     assert child.stdout.strip() == '[]'
