@@ -1,0 +1,140 @@
+"""Per-sample cost of the rig loop (printed, never asserted): ``RigLoop.step`` and each of
+its parts, in us per step, beside the machine floor (an empty Python function called in a
+loop of the same count, measured in the same run). Target: a step under 25 us, a quarter
+of the 100 us period at 10 kHz.
+
+The loop is built from the values the shipped bag logged (as test/shearpiezo_ros/rig/
+test_loop.py builds it); each part is then timed alone on fresh objects, fed the inputs it
+saw in the loop's own run. Best of ``--repeat`` runs (default 3). ``--samples N`` (default
+20000), ``--json`` prints one JSON object instead of the table.
+"""
+import argparse
+import json
+import pathlib
+import sys
+import time
+
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / 'test' / 'shearpiezo_ros' / 'rig'))
+
+from shearpiezo_ros.ppf import SwitchedPPF  # noqa: E402
+from shearpiezo_ros.rig import loop as rig_loop  # noqa: E402
+from shearpiezo_ros.rig.cores import Acquisition, Driver, Laser  # noqa: E402
+from sim_node.loop_backend import SimulationBackend  # noqa: E402
+from test_loop import SHIPPED, SIM_ADDED_SINCE, logged_values, open_bag  # noqa: E402
+
+TARGET_US = 25.0
+
+
+def _empty(*_args):
+    """The floor: a call that does nothing."""
+
+
+def _best_us(runs, samples, repeat):
+    """{name: best time [us per sample]} of ``repeat`` rounds of every ``runs[name]()``
+    (each builds afresh); round after round, so a burst of load spoils one round only."""
+    best = dict.fromkeys(runs, float('inf'))
+    for _ in range(repeat):
+        for name, run in runs.items():
+            best[name] = min(best[name], run() / samples / 1e3)
+    return best
+
+
+def _timed(loop_body):
+    """``loop_body()`` timed [ns]; it builds nothing but its loop."""
+    start = time.perf_counter_ns()
+    loop_body()
+    return time.perf_counter_ns() - start
+
+
+def measure(samples, repeat):
+    """{part: us per step}, the floor and the whole step, as a dict."""
+    bag = open_bag(SHIPPED)
+    initial, _ = logged_values(bag)
+    sim = {**SIM_ADDED_SINCE, **initial['sim_node']}
+    rate_hz = sim['sample_rate_hz']
+    values = {name: initial[name] for name in rig_loop.RIG_NODES}
+    column = rig_loop.COLUMN
+
+    def new_loop():
+        return rig_loop.RigLoop(SimulationBackend(sim, rate_hz), values)
+
+    # One run of the loop gives every part its inputs.
+    rows = rig_loop.run(new_loop(), samples)
+    stamps = rows[:, column['stamp_ns']].astype(np.int64).tolist()
+    charges = rows[:, column['sensor_charge_c']].tolist()
+    tips = rows[:, column['tip_displacement_m']].tolist()
+    sensor_v = rows[:, column['sensor_voltage_v']].tolist()
+    commands = rows[:, column['command_v']].tolist()
+    applied = rows[:, column['applied_v']].tolist()
+
+    def step():
+        step_, out = new_loop().step, np.zeros((samples, len(rig_loop.COLUMNS)))
+        return _timed(lambda: [step_(row) for row in out])
+
+    def read():
+        read_ = SimulationBackend(sim, rate_hz).read
+        return _timed(lambda: [read_() for _ in applied])
+
+    def write():
+        write_ = SimulationBackend(sim, rate_hz).write
+        return _timed(lambda: [write_(v) for v in applied])
+
+    def acquisition():
+        step_ = Acquisition(values['sensor_acquisition']).step
+        return _timed(lambda: [step_(q) for q in charges])
+
+    def laser():
+        measure_ = Laser(values['tip_laser']).measure
+        return _timed(lambda: [measure_(t, z) for t, z in zip(stamps, tips)])
+
+    def ppf():
+        step_ = SwitchedPPF(values['ppf_controller']).step
+        return _timed(lambda: [step_(v) for v in sensor_v])
+
+    def ticker_and_safety():
+        ticker = Driver(values['actuator_driver'], _empty).ticker
+        on_clock, on_command = ticker.on_clock, ticker.on_command
+        return _timed(lambda: [(on_clock(t), on_command(t, c))
+                               for t, c in zip(stamps, commands)])
+
+    def floor():
+        return _timed(lambda: [_empty(v) for v in applied])
+
+    parts = {'backend.read': read, 'backend.write': write, 'acquisition': acquisition,
+             'laser': laser, 'ppf': ppf, 'ticker+safety': ticker_and_safety}
+    best = _best_us({'step': step, 'floor': floor, **parts}, samples, repeat)
+    result = {name: best[name] for name in parts}
+    return {'samples': samples, 'repeat': repeat, 'parts_us': result,
+            'sum_of_parts_us': sum(result.values()), 'step_us': best['step'],
+            'floor_us': best['floor'], 'target_us': TARGET_US}
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--samples', type=int, default=20000)
+    parser.add_argument('--repeat', type=int, default=3)
+    parser.add_argument('--json', action='store_true')
+    args = parser.parse_args(argv)
+    if args.samples < 1 or args.repeat < 1:
+        parser.error('--samples and --repeat must be >= 1')
+    result = measure(args.samples, args.repeat)
+    if args.json:
+        print(json.dumps(result))
+        return
+    floor = result['floor_us']
+    print(f'{"part":<16s} {"us/step":>8s} {"floors":>7s}')
+    for name, us in result['parts_us'].items():
+        print(f'{name:<16s} {us:8.2f} {us / floor:7.1f}')
+    print(f'{"sum of parts":<16s} {result["sum_of_parts_us"]:8.2f}')
+    print(f'{"RigLoop.step":<16s} {result["step_us"]:8.2f} {result["step_us"] / floor:7.1f}'
+          f'   (target < {TARGET_US:g} us)')
+    print(f'{"floor (empty call)":<16s} {floor:6.3f}   best of {result["repeat"]}, '
+          f'{result["samples"]} samples')
+
+
+if __name__ == '__main__':
+    main()
