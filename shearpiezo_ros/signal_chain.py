@@ -183,6 +183,8 @@ class Quantiser:
         self.lsb_v = 2.0 * self.full_scale_v / 2 ** self.bits
         self.min_code = -2 ** (self.bits - 1)
         self.max_code = 2 ** (self.bits - 1) - 1
+        # the ends as floats: an input between them (scaled to codes) rounds to a code
+        self._raw_span = (float(self.min_code), float(self.max_code))
 
     def to_code(self, value_v):
         """Nearest code to ``value_v``, saturated to the code range.
@@ -202,7 +204,7 @@ class Quantiser:
         return _elementwise(self._code_of, value_v)
 
     def _code_of(self, x):
-        """(code, clipped) of one voltage, in plain floats: the per-sample path of a node."""
+        """(code, clipped) of one voltage, in plain floats: every case, the array path's."""
         if math.isnan(x):
             return math.nan, True
         raw = x / self.lsb_v
@@ -211,6 +213,16 @@ class Quantiser:
         code = round(raw)  # ties to even, as numpy's rounding
         clipped = not self.min_code <= code <= self.max_code
         return float(min(max(code, self.min_code), self.max_code)), clipped
+
+    def quantise_one(self, value_v):
+        """:meth:`quantise` of one float, bit for bit, in plain floats (a node's per-sample
+        path): (value [V], clipped)."""
+        raw = value_v / self.lsb_v
+        lowest, highest = self._raw_span
+        if lowest <= raw <= highest:  # False for NaN: the general path settles the rest
+            return round(raw) * self.lsb_v, False
+        code, clipped = self._code_of(value_v)
+        return code * self.lsb_v, clipped
 
     def from_code(self, code):
         """Voltage [V] of a code (integer or array of integers)."""
@@ -261,12 +273,21 @@ class Adc:
         """Convert one voltage or an array of voltages; see :meth:`Quantiser.quantise`."""
         value, clipped = self.quantiser.quantise(value_v)
         if isinstance(clipped, bool):
-            self.samples += 1
-            self.clipped_samples += clipped
+            self._count(clipped)
         else:
             self.samples += clipped.size
             self.clipped_samples += int(np.count_nonzero(clipped))
         return value, clipped
+
+    def sample_one(self, value_v):
+        """:meth:`sample` of one float, in plain floats (the node's per-sample path)."""
+        value, clipped = self.quantiser.quantise_one(value_v)
+        self._count(clipped)
+        return value, clipped
+
+    def _count(self, clipped):
+        self.samples += 1
+        self.clipped_samples += clipped
 
 
 class LaserSensor:
@@ -317,6 +338,7 @@ class LaserSensor:
             raise ValueError(f'seed must be an integer >= 0, got {seed!r}')
         self.seed = int(seed)
         self._noise = SeededNoise(seed)
+        self._half_range_m = self.measuring_range_m / 2
 
     def measure(self, displacement_m, sample_index):
         """Measure one displacement, or an array of consecutive samples.
@@ -337,14 +359,21 @@ class LaserSensor:
         """
         if isinstance(sample_index, bool) or not isinstance(sample_index, (int, np.integer)) \
                 or sample_index < 0:
-            raise ValueError(f'sample_index must be an integer >= 0, got {sample_index!r}')
+            raise _sample_index_error(sample_index)
         k = itertools.count(int(sample_index))  # consecutive samples from sample_index
-        return _elementwise(lambda z: self._measure_one(z, next(k)), displacement_m)
+        return _elementwise(lambda z: self.measure_one(z, next(k)), displacement_m)
 
-    def _measure_one(self, z, k):
-        """(reading, in_range) of one displacement, in plain floats (a node's per-sample path)."""
-        in_range = abs(z - self.range_centre_m) <= self.measuring_range_m / 2  # False for NaN
-        if not in_range:
+    def measure_one(self, displacement_m, sample_index):
+        """:meth:`measure` of one displacement [m] at sample ``sample_index`` (an int), in
+        plain floats (a node's per-sample path): (reading [m], in_range)."""
+        if sample_index < 0:
+            raise _sample_index_error(sample_index)
+        z = displacement_m
+        if not abs(z - self.range_centre_m) <= self._half_range_m:  # NaN too
             return math.nan, False
-        noise = self.noise_rms_m * self._noise.at(k)
+        noise = self.noise_rms_m * self._noise.at(sample_index)
         return round((z + self.offset_m + noise) / self.resolution_m) * self.resolution_m, True
+
+
+def _sample_index_error(sample_index):
+    return ValueError(f'sample_index must be an integer >= 0, got {sample_index!r}')

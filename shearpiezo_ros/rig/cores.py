@@ -34,7 +34,7 @@ class Acquisition:
 
     def step(self, charge_c):
         """(V_s [V], clipped) for one sample of sensor charge."""
-        return self.adc.sample(self.amplifier.step(charge_c))
+        return self.adc.sample_one(self.amplifier.step(charge_c))
 
     def status(self, rate_hz):
         clipped = self.adc.clipped_samples
@@ -54,7 +54,8 @@ class Laser:
     def measure(self, stamp_ns, displacement_m):
         """(reading [m], in_range) of the sample stamped ``stamp_ns`` [ns]: the sample's own
         noise value, whatever samples came before."""
-        value, in_range = self.sensor.measure(displacement_m, round(stamp_ns / self.period_ns))
+        value, in_range = self.sensor.measure_one(displacement_m,
+                                                  round(stamp_ns / self.period_ns))
         self.out_of_range += not in_range
         return value, in_range
 

@@ -237,3 +237,66 @@ def test_laser_offset_shifts_the_reading():
 def test_laser_rejects_bad_parameters(field, bad):
     with pytest.raises(ValueError, match=field):
         LaserSensor(**{field: bad})
+
+
+# ------------------------------------------------- per-sample fast paths (plain floats)
+def same_float(a, b):
+    """Bit for bit: NaN equals NaN, -0.0 differs from 0.0."""
+    return np.float64(a).tobytes() == np.float64(b).tobytes()
+
+
+def grid_floats(lsb_v, bits):
+    """Voltages on, between and half-way between codes (the rounding ties), around and
+    beyond both ends of the code range."""
+    fractions = st.sampled_from([0.0, 0.5, -0.5, 0.4999999999, 0.5000000001, 0.25])
+    return st.builds(lambda n, f: (n + f) * lsb_v,
+                     st.integers(-2 ** bits - 2, 2 ** bits + 2), fractions)
+
+
+def any_volts(lsb_v, bits):
+    return st.one_of(grid_floats(lsb_v, bits), st.floats(allow_nan=True, allow_infinity=True),
+                     st.sampled_from([0.0, -0.0, 5e-324, -5e-324, 1e308, -1e308]))
+
+
+@given(data=st.data(), bits=st.integers(1, 32), full_scale=full_scale_st)
+def test_quantise_one_is_the_general_path_bit_for_bit(data, bits, full_scale):
+    q = Quantiser(bits, full_scale)
+    x = data.draw(any_volts(q.lsb_v, bits))
+    value, clipped = q.quantise_one(x)
+    (scalar, scalar_clipped), (array, array_clipped) = q.quantise(x), q.quantise(np.array([x]))
+    assert type(value) is float and type(clipped) is bool
+    assert same_float(value, scalar) and same_float(value, array[0])
+    assert clipped == scalar_clipped == array_clipped[0]
+
+
+@given(xs=st.lists(any_volts(Quantiser(12, 10.0).lsb_v, 12), max_size=30))
+def test_adc_sample_one_counts_as_the_array_path(xs):
+    one, block = Adc(12, 10.0), Adc(12, 10.0)
+    values = [one.sample_one(x) for x in xs]
+    block_values, block_clipped = block.sample(np.array(xs, dtype=float))
+    assert all(same_float(v, b) and c == bc
+               for (v, c), b, bc in zip(values, block_values, block_clipped))
+    assert (one.samples, one.clipped_samples) == (block.samples, block.clipped_samples)
+
+
+laser_st = st.builds(LaserSensor, measuring_range_m=st.floats(1e-4, 1e-1),
+                     resolution_m=st.floats(1e-9, 1e-5), noise_rms_m=st.floats(0.0, 1e-5),
+                     seed=st.integers(0, 2 ** 32), range_centre_m=st.floats(-1e-2, 1e-2),
+                     offset_m=st.floats(-1e-4, 1e-4))
+displacement_st = st.one_of(st.floats(-0.1, 0.1), st.floats(allow_nan=True, allow_infinity=True),
+                            st.sampled_from([0.0, -0.0]))
+
+
+@given(laser=laser_st, zs=st.lists(displacement_st, min_size=1, max_size=10),
+       first=st.integers(0, 3 * 4096))
+def test_laser_measure_one_is_the_array_path_bit_for_bit(laser, zs, first):
+    values, in_range = laser.measure(np.array(zs), first)
+    for i, z in enumerate(zs):
+        value, inside = laser.measure_one(z, first + i)
+        assert type(value) is float and type(inside) is bool
+        assert same_float(value, values[i]) and inside == in_range[i]
+
+
+def test_laser_measure_one_takes_no_negative_sample_index():
+    with pytest.raises(ValueError, match='sample_index'):
+        LaserSensor().measure_one(0.0, -1)
