@@ -36,6 +36,9 @@ class ArmState(enum.Enum):
     FAULT = 'fault'  #: latched fault (e.g. the scan clock went back): 0 V until arm()
 
 
+_ARMED = ArmState.ARMED  # a module global: the per-sample checks skip the class lookup
+
+
 def _check_positive(name, value):
     if isinstance(value, bool) or not isinstance(value, (int, float)) \
             or not math.isfinite(value) or value <= 0:
@@ -198,7 +201,7 @@ class ActuatorSafety:
         # Actuator volts per DAC code.
         self._code_step_v = self._dac.lsb_v * limits.amplifier_gain_v_per_v
         self._check_slew_resolution(limits)
-        self._limits = limits
+        self._put_in_force(limits)
         self._state = ArmState.DISARMED
         self._code = 0
         self._target_v = 0.0
@@ -263,8 +266,17 @@ class ActuatorSafety:
                              f'allowed: {", ".join(_RUNTIME_FIELDS)}')
         new = dataclasses.replace(self._limits, **changes)
         self._check_slew_resolution(new)
-        self._limits = new
+        self._put_in_force(new)
         return new
+
+    def _put_in_force(self, limits):
+        """Take ``limits`` and what each tick derives from them alone: the limit [V], the
+        slew step [V] and the codes within the limit (the very expressions of a tick, once
+        per change instead of once per tick)."""
+        self._limits = limits
+        self._limit_v = limits.effective_limit_v
+        self._max_step_v = self.max_step_v
+        self._limit_span = self._code_span(0.0, self._limit_v, 0)
 
     def _check_slew_resolution(self, limits):
         lowest = min_slew_rate_v_per_s(limits, self._sample_rate_hz)
@@ -366,13 +378,12 @@ class ActuatorSafety:
             Applied actuator voltage [V], on the DAC grid (see :attr:`dac_code`).
         """
         self._counts['ticks'] += 1
-        self._run_watchdog()
-        self._code = self._next_code(self._target_v)
-        return self.applied_v
+        if self._state is _ARMED and not self._watchdog_tripped:
+            self._run_watchdog()
+        code = self._code = self._next_code(self._target_v)
+        return code * self._code_step_v
 
     def _run_watchdog(self):
-        if self._state is not ArmState.ARMED or self._watchdog_tripped:
-            return
         if self._periods_since_command >= self._limits.watchdog_periods:
             self._watchdog_tripped = True
             self._target_v = 0.0
@@ -384,47 +395,59 @@ class ActuatorSafety:
         return code * self._code_step_v
 
     def _next_code(self, goal_v):
-        """DAC code for this tick: closest to the limited goal among admissible codes."""
-        limit_v = self._limits.effective_limit_v
-        max_step_v = self.max_step_v
-        previous_v = self._volts(self._code)
+        """DAC code for this tick: closest to the limited goal among admissible codes.
 
-        limited_v = min(max(goal_v, -limit_v), limit_v)
+        min(max(x, lo), hi) is spelt out as conditionals: the same comparisons, so the
+        same result, NaN and -0.0 included (max keeps its first argument unless the
+        second is greater, min unless it is less), without two calls per clamp.
+        """
+        limit_v, max_step_v, step_v = self._limit_v, self._max_step_v, self._code_step_v
+        previous_v = self._code * step_v
+        counts = self._counts
+
+        limited_v = -limit_v if -limit_v > goal_v else goal_v
+        if limit_v < limited_v:
+            limited_v = limit_v
         if limited_v != goal_v:
-            self._counts['voltage_limited_samples'] += 1
-        wanted_v = min(max(limited_v, previous_v - max_step_v), previous_v + max_step_v)
+            counts['voltage_limited_samples'] += 1
+        slew_lo_v, slew_hi_v = previous_v - max_step_v, previous_v + max_step_v
+        wanted_v = slew_lo_v if slew_lo_v > limited_v else limited_v
+        if slew_hi_v < wanted_v:
+            wanted_v = slew_hi_v
         if wanted_v != limited_v:
-            self._counts['slew_limited_samples'] += 1
+            counts['slew_limited_samples'] += 1
 
-        slew_lo, slew_hi = self._code_span(
-            lambda c: abs(self._volts(c) - previous_v) <= max_step_v, self._code,
-            previous_v - max_step_v, previous_v + max_step_v)
-        limit_lo, limit_hi = self._code_span(
-            lambda c: abs(self._volts(c)) <= limit_v, 0, -limit_v, limit_v)
-        lo, hi = max(slew_lo, limit_lo), min(slew_hi, limit_hi)
+        slew_lo, slew_hi = self._code_span(previous_v, max_step_v, self._code)
+        limit_lo, limit_hi = self._limit_span
+        lo = slew_lo if slew_lo > limit_lo else limit_lo
+        hi = slew_hi if slew_hi < limit_hi else limit_hi
         if lo > hi:
             # Only after the user limit was lowered below the output: no code satisfies
             # both bounds yet, so move a full slew step towards the limit.
             lo = hi = slew_lo if slew_lo > limit_hi else slew_hi
-        code = round(wanted_v / self._code_step_v)
-        return min(max(code, lo), hi)
+        code = round(wanted_v / step_v)
+        return lo if code < lo else hi if code > hi else code
 
-    def _code_span(self, admissible, anchor, lo_v, hi_v):
-        """Range [lo, hi] of DAC codes around ``anchor`` for which ``admissible`` holds.
+    def _code_span(self, centre_v, radius_v, anchor):
+        """Range [lo, hi] of DAC codes ``c`` around ``anchor`` with
+        ``abs(c * code_step_v - centre_v) <= radius_v`` (which must hold at ``anchor``).
 
-        ``admissible`` must hold at ``anchor`` and describe an interval of voltages
-        [lo_v, hi_v]. The division gives the ends to within one code; the predicate (the
-        very test a caller would apply) settles them exactly.
+        The division gives the ends to within one code; the test itself (the very one a
+        caller would apply: the slew bound around the previous output, or the limit
+        around 0 V) settles them exactly.
         """
-        lo = min(max(math.ceil(lo_v / self._code_step_v), self._dac.min_code), anchor)
-        hi = max(min(math.floor(hi_v / self._code_step_v), self._dac.max_code), anchor)
-        while lo > self._dac.min_code and admissible(lo - 1):
+        step_v, lowest, highest = self._code_step_v, self._dac.min_code, self._dac.max_code
+        lo = max(math.ceil((centre_v - radius_v) / step_v), lowest)
+        lo = anchor if lo > anchor else lo
+        hi = min(math.floor((centre_v + radius_v) / step_v), highest)
+        hi = anchor if hi < anchor else hi
+        while lo > lowest and abs((lo - 1) * step_v - centre_v) <= radius_v:
             lo -= 1
-        while not admissible(lo):
+        while not abs(lo * step_v - centre_v) <= radius_v:
             lo += 1
-        while hi < self._dac.max_code and admissible(hi + 1):
+        while hi < highest and abs((hi + 1) * step_v - centre_v) <= radius_v:
             hi += 1
-        while not admissible(hi):
+        while not abs(hi * step_v - centre_v) <= radius_v:
             hi -= 1
         return lo, hi
 

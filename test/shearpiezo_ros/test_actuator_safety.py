@@ -41,6 +41,29 @@ events = st.one_of(
 )
 
 
+def apply_event(safety, kind, arg):
+    """Do one of ``events`` but 'ticks' to ``safety``."""
+    if kind == 'command':
+        safety.command(arg)
+    elif kind == 'command_burst':
+        for value in arg:
+            safety.command(value)
+    elif kind == 'arm':
+        safety.arm()
+    elif kind == 'disarm':
+        safety.disarm()
+    elif kind == 'estop':
+        safety.emergency_stop()
+    else:
+        field = {'user_limit': 'user_limit_v', 'slew': 'slew_rate_v_per_s',
+                 'watchdog': 'watchdog_periods'}[kind]
+        before = safety.limits
+        try:
+            safety.set_limits(**{field: arg})
+        except ValueError:
+            assert safety.limits == before
+
+
 @settings(max_examples=300, deadline=None)
 @given(stream=st.lists(events, max_size=60),
        rate_hz=st.sampled_from([2_000.0, 10_000.0]),
@@ -50,25 +73,8 @@ def test_applied_voltage_respects_limits_slew_and_grid_for_any_stream(
     safety = ActuatorSafety(ActuatorLimits(piezo_thickness_m=thickness_m), rate_hz)
     previous_v = 0.0
     for kind, arg in stream:
-        if kind == 'command':
-            safety.command(arg)
-        elif kind == 'command_burst':
-            for value in arg:
-                safety.command(value)
-        elif kind == 'arm':
-            safety.arm()
-        elif kind == 'disarm':
-            safety.disarm()
-        elif kind == 'estop':
-            safety.emergency_stop()
-        elif kind in ('user_limit', 'slew', 'watchdog'):
-            field = {'user_limit': 'user_limit_v', 'slew': 'slew_rate_v_per_s',
-                     'watchdog': 'watchdog_periods'}[kind]
-            before = safety.limits
-            try:
-                safety.set_limits(**{field: arg})
-            except ValueError:
-                assert safety.limits == before
+        if kind != 'ticks':
+            apply_event(safety, kind, arg)
         else:
             for _ in range(arg):
                 limits = safety.limits
@@ -281,3 +287,57 @@ def test_dac_output_limit_cannot_exceed_the_converter_range():
 def test_rejects_bad_sample_rate(bad):
     with pytest.raises(ValueError, match='sample_rate_hz'):
         ActuatorSafety(ActuatorLimits(), bad)
+
+
+# ------------------------------------------- the code chosen, against a plain reference
+def admissible_codes(limits, centre_v, radius_v, around, width, step_v):
+    """Ends of the codes ``c`` near ``around`` with ``|c * step - centre| <= radius``,
+    found by trying every code of the converter within ``width`` codes."""
+    lowest, highest = -2 ** (limits.dac_bits - 1), 2 ** (limits.dac_bits - 1) - 1
+    found = [c for c in range(max(around - width, lowest), min(around + width, highest) + 1)
+             if abs(c * step_v - centre_v) <= radius_v]
+    return min(found), max(found)
+
+
+def reference_code(limits, rate_hz, step_v, previous_code, goal_v):
+    """(code, voltage limited, slew limited): the code closest to the goal clamped to the
+    limit and to one slew step, among the codes within both bounds (a full slew step
+    towards the limit when none is, after the limit was lowered below the output)."""
+    limit_v, max_step_v = limits.effective_limit_v, limits.slew_rate_v_per_s / rate_hz
+    previous_v = previous_code * step_v
+    limited_v = min(max(goal_v, -limit_v), limit_v)
+    wanted_v = min(max(limited_v, previous_v - max_step_v), previous_v + max_step_v)
+    slew_lo, slew_hi = admissible_codes(limits, previous_v, max_step_v, previous_code,
+                                        math.ceil(max_step_v / step_v) + 2, step_v)
+    limit_lo, limit_hi = admissible_codes(limits, 0.0, limit_v, 0,
+                                          math.ceil(limit_v / step_v) + 2, step_v)
+    lo, hi = max(slew_lo, limit_lo), min(slew_hi, limit_hi)
+    if lo > hi:
+        lo = hi = slew_lo if slew_lo > limit_hi else slew_hi
+    code = min(max(round(wanted_v / step_v), lo), hi)
+    return code, limited_v != goal_v, wanted_v != limited_v
+
+
+@settings(max_examples=100, deadline=None)
+@given(stream=st.lists(events, max_size=40), rate_hz=st.sampled_from([2_000.0, 10_000.0]),
+       thickness_m=st.sampled_from([0.5e-3, 0.2e-3]))
+def test_each_tick_picks_the_code_a_plain_reference_picks(stream, rate_hz, thickness_m):
+    safety = ActuatorSafety(ActuatorLimits(piezo_thickness_m=thickness_m), rate_hz)
+    ticks = 0
+    for kind, arg in stream:
+        if kind != 'ticks':
+            apply_event(safety, kind, arg)
+            continue
+        for _ in range(arg):
+            before = safety.status
+            applied_v = safety.tick()
+            after = safety.status  # its target is the one ticked (after the watchdog)
+            code, voltage_limited, slew_limited = reference_code(
+                safety.limits, rate_hz, safety.code_step_v, before.dac_code, after.target_v)
+            assert safety.dac_code == code and type(safety.dac_code) is int
+            assert applied_v == code * safety.code_step_v and type(applied_v) is float
+            assert after.voltage_limited_samples - before.voltage_limited_samples == \
+                voltage_limited
+            assert after.slew_limited_samples - before.slew_limited_samples == slew_limited
+            ticks += 1
+    assert safety.status.ticks == ticks
