@@ -205,9 +205,10 @@ class DriverCore:
 
     def tick(self, stamp_ns, command_v):
         """Apply ``command_v`` (None: none came) and answer sample ``stamp_ns``."""
+        safety = self.safety
         if command_v is not None:
-            self.safety.command(command_v)
-        self._publish(self.safety.tick(), stamp_ns)
+            safety.command(command_v)
+        self._publish(safety.tick(), stamp_ns)
 
     def fault(self, reason):
         """Latch the safety core's fault (ramp to 0 V, re-arm to clear)."""

@@ -69,6 +69,12 @@ class ReducedBeam:
         self.C = C
         self.D = D
         self._x = np.zeros(n)
+        # Buffers of the per-sample path: the inputs and the two products of each update.
+        # Written with out=, the products are the same matmul calls on the same arrays, so
+        # the same bits, without an allocation each.
+        self._u = np.zeros(n_in)
+        self._y_x, self._y_u = np.empty(C.shape[0]), np.empty(C.shape[0])
+        self._x_x, self._x_u = np.empty(n), np.empty(n)
 
     @property
     def n_states(self):
@@ -139,15 +145,35 @@ class ReducedBeam:
 
     def output(self, u):
         """y[k] = C x[k] + D u without advancing (sample the outputs before the answer)."""
-        return self.C @ self._x + self.D @ np.asarray(u, dtype=float)
+        return self._output(self._inputs(u)).copy()
+
+    def output_floats(self, u):
+        """:meth:`output` as a list of floats (the per-sample path of the rig)."""
+        return self._output(self._inputs(u)).tolist()
 
     def advance(self, u):
         """x[k+1] = Ad x[k] + Bd u, ``u`` held over the sample."""
-        self._x = self.Ad @ self._x + self.Bd @ np.asarray(u, dtype=float)
+        self._update(self._inputs(u))
+
+    def _inputs(self, u):
+        """``u`` in the input buffer (what ``np.asarray(u, dtype=float)`` holds)."""
+        self._u[:] = u
+        return self._u
 
     def _advance(self, u):
-        # The single arithmetic path shared by step() and simulate(), so both give the
-        # same bits (a batched matrix product would sum in a different order).
-        y = self.C @ self._x + self.D @ u
-        self._x = self.Ad @ self._x + self.Bd @ u
+        # The single arithmetic path shared by step(), simulate(), output() and advance(),
+        # so all give the same bits (a batched matrix product would sum in another order).
+        y = self._output(u).copy()
+        self._update(u)
         return y
+
+    def _output(self, u):
+        """C x + D u, in a buffer overwritten by the next call."""
+        np.matmul(self.C, self._x, out=self._y_x)
+        np.matmul(self.D, u, out=self._y_u)
+        return np.add(self._y_x, self._y_u, out=self._y_x)
+
+    def _update(self, u):
+        np.matmul(self.Ad, self._x, out=self._x_x)
+        np.matmul(self.Bd, u, out=self._x_u)
+        np.add(self._x_x, self._x_u, out=self._x)

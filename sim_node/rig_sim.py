@@ -5,7 +5,7 @@ voltage of the previous sample), let the loop answer, then hold the answer and t
 acceleration over [t_k, t_k+1) while the beam advances (zero-order hold, exact).
 """
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from shearpiezo_ros import model_defaults
 from sim_node.beam import ReducedBeam
@@ -46,9 +46,9 @@ def disturbance_spec(values, model):
     return DisturbanceSpec.from_dict(fields)
 
 
-@dataclass(frozen=True)
-class Sample:
-    """What the rig's sensors see at sample ``k`` (time ``k / sample_rate_hz``)."""
+class Sample(NamedTuple):
+    """What the rig's sensors see at sample ``k`` (time ``k / sample_rate_hz``); a named
+    tuple, immutable and built several times faster than a frozen dataclass."""
     k: int
     base_acceleration_m_per_s2: float
     tip_displacement_m: float
@@ -90,8 +90,8 @@ class SimulatedRig:
 
     def sample(self):
         """The sensors at the current sample (the actuator holds the previous answer)."""
-        tip, charge = self.beam.output((self._base, self.held_voltage_v))
-        return Sample(self.k, self._base, float(tip), float(charge))
+        tip, charge = self.beam.output_floats((self._base, self.held_voltage_v))
+        return Sample(self.k, self._base, tip, charge)
 
     def advance(self, applied_voltage_v):
         """Hold ``applied_voltage_v`` [V] over this sample and move to the next one."""

@@ -34,6 +34,10 @@ class Inbox:
     def put(self, message):
         self._queue.append(message)
 
+    def __len__(self):
+        """Messages waiting (the loop looks before it takes: most periods have none)."""
+        return len(self._queue)
+
     def take(self):
         while self._queue:
             yield self._queue.popleft()
@@ -88,8 +92,10 @@ class RigLoop:
     def step(self, row):
         """Run one period; fills ``row`` (a float64 array of len(COLUMNS)) but the timing
         columns, and returns the applied voltage [V] written."""
-        self._take_handoffs()
-        reading = self.backend.read()
+        if self.inbox:
+            self._take_handoffs()
+        backend = self.backend
+        reading = backend.read()
         stamp = reading.k * self.period_ns
         sensor_v, clipped = self.acquisition.step(reading.sensor_charge_c)
         laser_m, in_range = self.laser.measure(stamp, reading.tip_displacement_m)
@@ -97,15 +103,16 @@ class RigLoop:
         ticker = self.driver.ticker
         ticker.on_clock(stamp)
         ticker.on_command(stamp, command_v)
-        if self.backend.fault and not self._backend_fault:
-            self._backend_fault = self.backend.fault
-            self.driver.core.fault(self.backend.fault)
-        self.backend.write(self._applied_v)
+        if backend.fault and not self._backend_fault:
+            self._backend_fault = backend.fault
+            self.driver.core.fault(backend.fault)
+        applied_v = self._applied_v
+        backend.write(applied_v)
         row[:10] = (stamp, reading.base_acceleration_m_per_s2, reading.tip_displacement_m,
                     reading.sensor_charge_c, sensor_v, clipped, laser_m, not in_range,
-                    command_v, self._applied_v)
+                    command_v, applied_v)
         self.k += 1
-        return self._applied_v
+        return applied_v
 
 
 def run(loop, samples, pacer=None, rows=None, watch=None):

@@ -2,6 +2,7 @@
 import control
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from sim_node.beam import ReducedBeam
 
@@ -105,3 +106,19 @@ def test_rejects_wrongly_shaped_inputs():
         beam.simulate(np.zeros((10, 3)))
     with pytest.raises(ValueError, match='state must have shape'):
         beam.reset(np.zeros(2))
+
+
+@settings(max_examples=50, deadline=None)
+@given(inputs=st.lists(st.tuples(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3)) | st.just((-0.0, 0.0)),
+                       min_size=1, max_size=30))
+def test_output_then_advance_is_step_bit_for_bit(inputs):
+    # the rig's sample-answer-hold path (output, then advance) against step()
+    sampled, stepped = ReducedBeam(*random_stable_system(), RATE_HZ), ReducedBeam(
+        *random_stable_system(), RATE_HZ)
+    for u in inputs:
+        y = stepped.step(np.array(u))
+        floats = sampled.output_floats(u)
+        assert all(type(v) is float for v in floats)
+        assert np.array(floats).tobytes() == y.tobytes() == sampled.output(u).tobytes()
+        sampled.advance(u)
+        assert sampled.state.tobytes() == stepped.state.tobytes()
