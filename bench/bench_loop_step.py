@@ -43,10 +43,12 @@ def _best_us(runs, samples, repeat):
     return best
 
 
-def _timed(loop_body):
-    """``loop_body()`` timed [ns]; it builds nothing but its loop."""
+def _timed(call, arguments):
+    """Time [ns] of ``call(*a)`` for each ``a`` of ``arguments``. The results are dropped,
+    as the loop drops them: kept, they would be garbage collection's work."""
     start = time.perf_counter_ns()
-    loop_body()
+    for a in arguments:
+        call(*a)
     return time.perf_counter_ns() - start
 
 
@@ -64,49 +66,41 @@ def measure(samples, repeat):
 
     # One run of the loop gives every part its inputs.
     rows = rig_loop.run(new_loop(), samples)
-    stamps = rows[:, column['stamp_ns']].astype(np.int64).tolist()
-    charges = rows[:, column['sensor_charge_c']].tolist()
-    tips = rows[:, column['tip_displacement_m']].tolist()
-    sensor_v = rows[:, column['sensor_voltage_v']].tolist()
-    commands = rows[:, column['command_v']].tolist()
-    applied = rows[:, column['applied_v']].tolist()
 
-    def step():
-        step_, out = new_loop().step, np.zeros((samples, len(rig_loop.COLUMNS)))
-        return _timed(lambda: [step_(row) for row in out])
+    def inputs(*names):
+        columns = [rows[:, column[name]].tolist() for name in names]
+        return list(zip(*columns))
 
-    def read():
-        read_ = SimulationBackend(sim, rate_hz).read
-        return _timed(lambda: [read_() for _ in applied])
-
-    def write():
-        write_ = SimulationBackend(sim, rate_hz).write
-        return _timed(lambda: [write_(v) for v in applied])
-
-    def acquisition():
-        step_ = Acquisition(values['sensor_acquisition']).step
-        return _timed(lambda: [step_(q) for q in charges])
-
-    def laser():
-        measure_ = Laser(values['tip_laser']).measure
-        return _timed(lambda: [measure_(t, z) for t, z in zip(stamps, tips)])
-
-    def ppf():
-        step_ = SwitchedPPF(values['ppf_controller']).step
-        return _timed(lambda: [step_(v) for v in sensor_v])
+    stamps = [(int(t),) for (t,) in inputs('stamp_ns')]
+    nothing = [()] * samples
 
     def ticker_and_safety():
         ticker = Driver(values['actuator_driver'], _empty).ticker
         on_clock, on_command = ticker.on_clock, ticker.on_command
-        return _timed(lambda: [(on_clock(t), on_command(t, c))
-                               for t, c in zip(stamps, commands)])
 
-    def floor():
-        return _timed(lambda: [_empty(v) for v in applied])
+        def both(stamp_ns, command_v):
+            on_clock(stamp_ns)
+            on_command(stamp_ns, command_v)
+        return both
 
-    parts = {'backend.read': read, 'backend.write': write, 'acquisition': acquisition,
-             'laser': laser, 'ppf': ppf, 'ticker+safety': ticker_and_safety}
-    best = _best_us({'step': step, 'floor': floor, **parts}, samples, repeat)
+    parts = {  # name: (the call, built afresh; its arguments, one tuple per sample)
+        'backend.read': (lambda: SimulationBackend(sim, rate_hz).read, nothing),
+        'backend.write': (lambda: SimulationBackend(sim, rate_hz).write, inputs('applied_v')),
+        'acquisition': (lambda: Acquisition(values['sensor_acquisition']).step,
+                        inputs('sensor_charge_c')),
+        'laser': (lambda: Laser(values['tip_laser']).measure,
+                  [(t, z) for (t,), (z,) in zip(stamps, inputs('tip_displacement_m'))]),
+        'ppf': (lambda: SwitchedPPF(values['ppf_controller']).step,
+                inputs('sensor_voltage_v')),
+        'ticker+safety': (ticker_and_safety,
+                          [(t, c) for (t,), (c,) in zip(stamps, inputs('command_v'))]),
+    }
+    out = np.zeros((samples, len(rig_loop.COLUMNS)))
+    runs = {'step': lambda: _timed(new_loop().step, [(row,) for row in out]),
+            'floor': lambda: _timed(_empty, stamps)}
+    for name, (build, arguments) in parts.items():
+        runs[name] = lambda build=build, arguments=arguments: _timed(build(), arguments)
+    best = _best_us(runs, samples, repeat)
     result = {name: best[name] for name in parts}
     return {'samples': samples, 'repeat': repeat, 'parts_us': result,
             'sum_of_parts_us': sum(result.values()), 'step_us': best['step'],

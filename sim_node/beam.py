@@ -147,13 +147,19 @@ class ReducedBeam:
         """y[k] = C x[k] + D u without advancing (sample the outputs before the answer)."""
         return self._output(self._inputs(u)).copy()
 
-    def output_floats(self, u):
-        """:meth:`output` as a list of floats (the per-sample path of the rig)."""
-        return self._output(self._inputs(u)).tolist()
-
     def advance(self, u):
         """x[k+1] = Ad x[k] + Bd u, ``u`` held over the sample."""
         self._update(self._inputs(u))
+
+    # The per-sample path of the rig: ``u`` is a float64 array of shape (n_in,), read as
+    # is (what output() and advance() make of any array_like), so nothing is converted.
+    def output_floats(self, u):
+        """:meth:`output` of the array ``u``, as a list of floats."""
+        return self._output(u).tolist()
+
+    def advance_array(self, u):
+        """:meth:`advance` with the array ``u``."""
+        self._update(u)
 
     def _inputs(self, u):
         """``u`` in the input buffer (what ``np.asarray(u, dtype=float)`` holds)."""

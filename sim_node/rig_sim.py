@@ -7,6 +7,8 @@ acceleration over [t_k, t_k+1) while the beam advances (zero-order hold, exact).
 import math
 from typing import NamedTuple
 
+import numpy as np
+
 from shearpiezo_ros import model_defaults
 from sim_node.beam import ReducedBeam
 from sim_node.disturbance import BaseDisturbance, DisturbanceSpec
@@ -83,6 +85,9 @@ class SimulatedRig:
         self.k = 0
         self.held_voltage_v = 0.0
         self._base = self.disturbance.value(0)
+        # The beam's inputs (INPUTS order) in one array the beam reads as is: a sample
+        # writes two items of it instead of building two arrays.
+        self._u = np.array([self._base, self.held_voltage_v])
 
     @property
     def time_s(self):
@@ -90,15 +95,15 @@ class SimulatedRig:
 
     def sample(self):
         """The sensors at the current sample (the actuator holds the previous answer)."""
-        tip, charge = self.beam.output_floats((self._base, self.held_voltage_v))
+        tip, charge = self.beam.output_floats(self._u)
         return Sample(self.k, self._base, tip, charge)
 
     def advance(self, applied_voltage_v):
         """Hold ``applied_voltage_v`` [V] over this sample and move to the next one."""
-        self.held_voltage_v = float(applied_voltage_v)
-        self.beam.advance((self._base, self.held_voltage_v))
+        self.held_voltage_v = self._u[1] = float(applied_voltage_v)
+        self.beam.advance_array(self._u)
         self.k += 1
-        self._base = self.disturbance.value(self.k)
+        self._base = self._u[0] = self.disturbance.value(self.k)
 
 
 def daq_wall_timeout_s(periods, sample_rate_hz, lockstep_timeout_s):

@@ -115,10 +115,13 @@ def test_output_then_advance_is_step_bit_for_bit(inputs):
     # the rig's sample-answer-hold path (output, then advance) against step()
     sampled, stepped = ReducedBeam(*random_stable_system(), RATE_HZ), ReducedBeam(
         *random_stable_system(), RATE_HZ)
-    for u in inputs:
+    for i, u in enumerate(inputs):
         y = stepped.step(np.array(u))
-        floats = sampled.output_floats(u)
+        floats = sampled.output_floats(np.array(u))
         assert all(type(v) is float for v in floats)
         assert np.array(floats).tobytes() == y.tobytes() == sampled.output(u).tobytes()
-        sampled.advance(u)
+        if i % 2:
+            sampled.advance(u)
+        else:
+            sampled.advance_array(np.array(u))
         assert sampled.state.tobytes() == stepped.state.tobytes()

@@ -1,11 +1,14 @@
 """sim_node.rig_sim.DaqOutputWatchdog: a driver that stops answering leaves 0 V on the beam,
-after so many sample periods or so much wall time, whichever comes first."""
+after so many sample periods or so much wall time, whichever comes first; SimulatedRig's
+per-sample path gives the beam's general path's bits."""
 import math
 
-from hypothesis import given
+import numpy as np
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sim_node.rig_sim import DaqOutputWatchdog, daq_wall_timeout_s
+from sim_node.disturbance import BaseDisturbance, DisturbanceSpec
+from sim_node.rig_sim import DaqOutputWatchdog, SimulatedRig, beam_model, daq_wall_timeout_s
 
 PERIODS = 5
 
@@ -120,3 +123,25 @@ def test_the_wall_timeout_is_the_daqs_and_never_trips_on_one_missed_deadline(
     late_s = lockstep_timeout_s * (1 + 1e-6)  # the timeout's advance, just after it
     assert watchdog.output(late_s) == 10.0 and not watchdog.tripped
     assert math.isfinite(wall_s)
+
+
+@settings(max_examples=30, deadline=None)
+@given(volts=st.lists(st.floats(-200.0, 200.0) | st.just(-0.0), min_size=1, max_size=40))
+def test_the_rig_steps_its_beam_as_the_general_path_would(volts):
+    # sample-answer-hold with the rig's in-place inputs, against the beam's general
+    # output/advance given the same inputs as new tuples
+    model = beam_model({'model_file': 'beam_model.npz', 'damping.zeta1': 0.0})
+    spec = DisturbanceSpec(mode='sine', frequency_hz=29.5)
+    rig = SimulatedRig(model, 2000.0, spec)
+    reference = SimulatedRig(model, 2000.0, spec)
+    beam, base, held_v = reference.beam, BaseDisturbance(2000.0, spec), 0.0
+    for k, v in enumerate(volts):
+        sample = rig.sample()
+        tip, charge = beam.output((base.value(k), held_v)).tolist()
+        assert (sample.k, sample.base_acceleration_m_per_s2) == (k, base.value(k))
+        assert np.array([sample.tip_displacement_m, sample.sensor_charge_c]).tobytes() == \
+            np.array([tip, charge]).tobytes()
+        rig.advance(v)
+        held_v = v
+        beam.advance((base.value(k), held_v))
+        assert rig.beam.state.tobytes() == beam.state.tobytes()
