@@ -18,7 +18,7 @@ setup(
     name=PACKAGE,
     version='0.1.0',
     packages=[PACKAGE, f'{PACKAGE}.nodes', f'{PACKAGE}.cli', f'{PACKAGE}.experiments',
-              f'{PACKAGE}.bag', 'sim_node', 'sim_node.model'],
+              f'{PACKAGE}.bag', f'{PACKAGE}.rig', 'sim_node', 'sim_node.model'],
     data_files=[
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml']),
