@@ -11,4 +11,5 @@ def test_a_sample_is_its_value_among_any_indices_whatever_came_before(seed, ks):
     noise, fresh = SeededNoise(seed), SeededNoise(seed)
     values = [noise.at(k) for k in ks]
     assert all(type(v) is float for v in values)
-    assert np.array(values, dtype=float).tobytes() == fresh.at_indices(np.array(ks, dtype=int)).tobytes()
+    expected = fresh.at_indices(np.array(ks, dtype=int))
+    assert np.array(values, dtype=float).tobytes() == expected.tobytes()

@@ -109,8 +109,8 @@ def test_rejects_wrongly_shaped_inputs():
 
 
 @settings(max_examples=50, deadline=None)
-@given(inputs=st.lists(st.tuples(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3)) | st.just((-0.0, 0.0)),
-                       min_size=1, max_size=30))
+@given(inputs=st.lists(st.tuples(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3))
+                       | st.just((-0.0, 0.0)), min_size=1, max_size=30))
 def test_output_then_advance_is_step_bit_for_bit(inputs):
     # the rig's sample-answer-hold path (output, then advance) against step()
     sampled, stepped = ReducedBeam(*random_stable_system(), RATE_HZ), ReducedBeam(
