@@ -361,7 +361,7 @@ class ActuatorSafety:
         if not math.isfinite(value):
             self._counts['rejected_commands'] += 1
             return False
-        if self._state is not ArmState.ARMED:
+        if self._state is not _ARMED:
             self._counts['ignored_commands'] += 1
             return False
         self._target_v = value
