@@ -50,6 +50,7 @@ class LoopLink:
         self.statuses = {}
         self.started = self.done = self.failed = None
         self.parameter_logs = {}  # node name -> ParameterLog of sample-stamped nodes
+        self.changes = []  # (sample, node) of each change the loop applied
         self.warnings = []
         self._replies = {}
         self._tokens = itertools.count()
@@ -81,8 +82,10 @@ class LoopLink:
             kind = message[0]
             if kind == 'reply':
                 self._replies[message[1]] = (message[2], message[3])
-            elif kind == 'acted' and message[2] in self.parameter_logs:
-                self.parameter_logs[message[2]].at_sample(message[1] * self.period_ns)
+            elif kind == 'acted':
+                self.changes.append(message[1:])
+                if message[2] in self.parameter_logs:
+                    self.parameter_logs[message[2]].at_sample(message[1] * self.period_ns)
             elif kind == 'status':
                 self.statuses = message[1]
             elif kind == 'warning':
@@ -223,7 +226,7 @@ def _spin_until_done(executor, link, process, shared, stops):
 def summary(rows, link, rate_hz, paced, record, counts, samples, stops):
     """The run's figures (what ``shearpiezo rig loop --json`` prints)."""
     done = link.done or {'wall_s': math.nan, 'cpu_s': math.nan, 'ramp_to_zero_periods': None,
-                         'driver_state': None, 'ros_lost': None, 'changes': []}
+                         'driver_state': None, 'ros_lost': None}
     period_ns = round(1e9 / rate_hz)
     late = rows[:, rig_loop.COLUMN['wake_late_ns']]
     written = late + rows[:, rig_loop.COLUMN['write_latency_ns']]
@@ -238,7 +241,7 @@ def summary(rows, link, rate_hz, paced, record, counts, samples, stops):
         'loop_cpu_fraction': done['cpu_s'] / max(done['wall_s'], 1e-9),
         'ramp_to_zero_periods': done['ramp_to_zero_periods'],
         'driver_state': done['driver_state'], 'ros_side_lost': done['ros_lost'],
-        'parameter_changes': [{'sample': k, 'node': node} for k, node in done['changes']],
+        'parameter_changes': [{'sample': k, 'node': node} for k, node in link.changes],
         'bag': None if record is None else str(record), 'bag_messages': counts,
         'scheduling': link.started, 'warnings': link.warnings,
         'stop_signal': stops[0] if stops else None,

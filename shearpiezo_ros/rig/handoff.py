@@ -35,6 +35,10 @@ class Ring:
         self._words, self._head, self._tail, self._dropped = words, at, at + 1, at + 2
         self._slots = slots
 
+    def __len__(self):
+        """Messages sent and not taken yet."""
+        return int(self._words[self._head]) - int(self._words[self._tail])
+
     @property
     def dropped(self):
         return int(self._words[self._dropped])

@@ -35,6 +35,10 @@ class Inbox:
     def put(self, message):
         self._queue.append(message)
 
+    def __len__(self):
+        """Messages waiting (the loop looks before it takes: most periods have none)."""
+        return len(self._queue)
+
     def take(self):
         while self._queue:
             yield self._queue.popleft()
@@ -120,8 +124,10 @@ class RigLoop:
     def step(self, row):
         """Run one period; fills ``row`` (a float64 array of len(COLUMNS)) but the timing
         columns, and returns the applied voltage [V] written."""
-        self._take_handoffs()
-        reading = self.backend.read()
+        if self.inbox:
+            self._take_handoffs()
+        backend = self.backend
+        reading = backend.read()
         self._watch_backend()  # before the tick: a fault acts in the period it is seen
         stamp = reading.k * self.period_ns
         sensor_v, clipped = self.acquisition.step(reading.sensor_charge_c)
@@ -133,12 +139,13 @@ class RigLoop:
         ticker = self.driver.ticker
         ticker.on_clock(stamp)
         ticker.on_command(stamp, command_v)
-        self.backend.write(self._applied_v)
+        applied_v = self._applied_v
+        backend.write(applied_v)
         row[:10] = (stamp, reading.base_acceleration_m_per_s2, reading.tip_displacement_m,
                     reading.sensor_charge_c, sensor_v, clipped, laser_m, not in_range,
-                    command_v, self._applied_v)
+                    command_v, applied_v)
         self.k += 1
-        return self._applied_v
+        return applied_v
 
 
 def run(loop, samples, pacer=None, rows=None, watch=None):

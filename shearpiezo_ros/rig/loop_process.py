@@ -34,6 +34,9 @@ class ProcessInbox:
         self._shared = shared
         self.stop_requested = False
 
+    def __len__(self):
+        return len(self._shared.to_loop)
+
     def take(self):
         for message in self._shared.to_loop.take():
             if message[0] == 'call':
@@ -134,9 +137,7 @@ def run(shared, config):
     return {'wall_s': wall_s, 'cpu_s': cpu_s, 'ramp_to_zero_periods': ramp,
             'driver_state': loop.driver.safety.state.name, 'ros_lost': watch.ros_lost,
             'ros_lost_to_zero_periods': None if watch.ros_lost is None else
-            loop.k - ramp - watch.ros_lost,
-            'changes': [(k, node) for k, node, _ in loop.changes],
-            'final_status': statuses(loop, rate_hz)}
+            loop.k - ramp - watch.ros_lost}
 
 
 def main(argv=None):
@@ -145,7 +146,8 @@ def main(argv=None):
     shared = handoff.Shared.attach(name, int(samples))
     try:
         done = run(shared, wait_for_start(shared))
-        shared.from_loop.put(('done', done))
+        if not shared.from_loop.put(('done', done)):
+            raise RuntimeError('the ROS side is not taking messages: its ring is full')
     except Exception as error:  # the ROS side says it, in one line
         shared.from_loop.put(('failed', f'{type(error).__name__}: {error}'))
         raise SystemExit(2) from None
