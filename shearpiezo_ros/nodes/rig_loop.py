@@ -51,6 +51,7 @@ class LoopLink:
         self.started = self.done = self.failed = None
         self.parameter_logs = {}  # node name -> ParameterLog of sample-stamped nodes
         self.changes = []  # (sample, node) of each change the loop applied
+        self.calls = []  # (sample, service, success) of each service call it answered
         self.warnings = []
         self._replies = {}
         self._tokens = itertools.count()
@@ -82,6 +83,8 @@ class LoopLink:
             kind = message[0]
             if kind == 'reply':
                 self._replies[message[1]] = (message[2], message[3])
+            elif kind == 'called':
+                self.calls.append(message[1:])
             elif kind == 'acted':
                 self.changes.append(message[1:])
                 if message[2] in self.parameter_logs:
@@ -194,8 +197,9 @@ def finish(shared, link, host, record, overwrite, clock_decimation, rate_hz, pac
     counts = None
     if record is not None:
         from shearpiezo_ros.rig.recording import write_loop_bag
-        counts = write_loop_bag(record, rows, clock_decimation, sorted(host.events),
-                                overwrite)
+        # by stamp, in arrival order at a stamp: initial values before a change at sample 0
+        events = sorted(host.events, key=lambda event: event[0])
+        counts = write_loop_bag(record, rows, clock_decimation, events, overwrite)
     return summary(rows, link, rate_hz, pace, record, counts, samples, stops)
 
 
@@ -242,6 +246,8 @@ def summary(rows, link, rate_hz, paced, record, counts, samples, stops):
         'ramp_to_zero_periods': done['ramp_to_zero_periods'],
         'driver_state': done['driver_state'], 'ros_side_lost': done['ros_lost'],
         'parameter_changes': [{'sample': k, 'node': node} for k, node in link.changes],
+        'service_calls': [{'sample': k, 'service': service, 'success': success}
+                          for k, service, success in link.calls],
         'bag': None if record is None else str(record), 'bag_messages': counts,
         'scheduling': link.started, 'warnings': link.warnings,
         'stop_signal': stops[0] if stops else None,

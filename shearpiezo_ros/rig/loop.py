@@ -69,8 +69,9 @@ class RigLoop:
         self.ppf = SwitchedPPF(values['ppf_controller'])
         self.driver = Driver(values['actuator_driver'], self._answer)
         self.period_ns = period_ns(values['actuator_driver'])
-        self.inbox = inbox or Inbox()
+        self.inbox = Inbox() if inbox is None else inbox  # (an empty one is falsy)
         self.changes = []  #: (sample index, node, values) of every change applied
+        self.calls = []  #: (sample index, service, success) of every service call
         self.k = 0  #: periods run
         self._excitation = None if excitation_v is None else [
             float(u) for u in np.asarray(excitation_v, float)]
@@ -86,7 +87,9 @@ class RigLoop:
                 self._apply(*message[1:])
             else:
                 _, service, reply = message
-                reply(*self._call(service))
+                success, text = self._call(service)
+                self.calls.append((self.k, service, success))
+                reply(success, text)
 
     def _apply(self, node, values):
         """A change the node accepted; should the loop's core refuse it (it checks the

@@ -64,7 +64,7 @@ class Watch:
         self.status_periods = max(1, round(STATUS_PERIOD_S * rate_hz))
         self.rate_hz = rate_hz
         self.ros_lost = None  #: the sample at which the ROS side was found silent
-        self._reported = 0
+        self._reported = self._calls_reported = 0
         self._next_status = 0
 
     def __call__(self):
@@ -83,6 +83,10 @@ class Watch:
             for k, node, _ in loop.changes[self._reported:]:
                 self.shared.from_loop.put(('acted', k, node))
             self._reported = len(loop.changes)
+        if len(loop.calls) > self._calls_reported:
+            for call in loop.calls[self._calls_reported:]:
+                self.shared.from_loop.put(('called', *call))
+            self._calls_reported = len(loop.calls)
         if loop.k >= self._next_status:
             self._next_status = loop.k + self.status_periods
             self.shared.from_loop.put(('status', statuses(loop, self.rate_hz)))

@@ -68,6 +68,16 @@ def wait_for_nodes(probe_node):
         client.get('gain')
 
 
+def assert_ramps_to_zero(volts, k):
+    """From sample ``k`` on, |V| falls at the slew limit to 0 V and stays there."""
+    step_v = SLEW_V_PER_S / RATE_HZ
+    held = abs(volts[k - 1])
+    assert np.abs(volts[:k]).max() > 1.0, 'the actuator was not driven before it was stopped'
+    after = np.abs(volts[k - 1:])
+    assert np.all(np.diff(after) <= 0.0) and np.all(np.diff(after) >= -step_v)
+    assert after[int(np.ceil(held / step_v)) + 1] == 0.0 and not after[-1]
+
+
 def wait_until_live(probe_node, predicate, what):
     """Until the live (decimated) /actuator/applied_voltage shows ``predicate(volts)``."""
     heard = []
@@ -143,7 +153,7 @@ def test_a_gain_set_during_the_run_acts_from_its_logged_sample(tmp_path, driven_
     bag = tmp_path / 'tuned'
     proc = start_rig_loop('--config', driven_config, '--duration', 20, '--record', bag,
                           '--json')
-    wait_for_nodes(probe_node)
+    wait_until_driven(probe_node)  # the loop is running
     set_gain = run_as_typed('shearpiezo param set /ppf_controller gain 0.6', tmp_path)
     assert set_gain.returncode == 0, set_gain.stderr
     proc.send_signal(signal.SIGINT)  # ends the run early: the bag holds what ran
@@ -159,25 +169,11 @@ def test_a_gain_set_during_the_run_acts_from_its_logged_sample(tmp_path, driven_
     assert replay.returncode == 0 and 'bit-identical' in replay.stdout, replay.stdout
 
 
-def ramp_after_peak(volts):
-    """(start, periods): the last run of samples over which |V| falls strictly, sample
-    after sample, to 0 V and stays there; periods is None if the output does not end at
-    0 V."""
-    magnitude = np.abs(volts)
-    nonzero = np.nonzero(magnitude)[0]
-    if not len(nonzero) or nonzero[-1] == len(magnitude) - 1:
-        return None, None
-    zero_at = nonzero[-1] + 1
-    start = zero_at - 1
-    while start > 0 and magnitude[start - 1] > magnitude[start]:
-        start -= 1
-    return int(start), int(zero_at - start)
-
-
 def test_an_emergency_stop_ramps_to_0_v_at_the_slew_limit(tmp_path, driven_config,
                                                           probe_node):
     bag = tmp_path / 'estop'
-    proc = start_rig_loop('--config', driven_config, '--duration', 20, '--record', bag)
+    proc = start_rig_loop('--config', driven_config, '--duration', 20, '--record', bag,
+                          '--json')
     wait_for_nodes(probe_node)
     client = probe_node.create_client(topics.EMERGENCY_STOP.type, topics.EMERGENCY_STOP.name)
     assert client.wait_for_service(timeout_sec=30)
@@ -186,11 +182,10 @@ def test_an_emergency_stop_ramps_to_0_v_at_the_slew_limit(tmp_path, driven_confi
     assert answer is not None and answer.success, answer
     wait_until_live(probe_node, lambda volts: volts == 0.0, 'the actuator at 0 V')
     proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
-    volts = applied(bag)
-    start, periods = ramp_after_peak(volts)
-    assert np.abs(volts[:start]).max() > 1.0 and periods is not None, err
-    assert periods <= np.ceil(abs(volts[start]) / (SLEW_V_PER_S / RATE_HZ)) + 1
+    out, err = proc.communicate(timeout=120)
+    (call,) = json.loads(out)['service_calls']
+    assert call['service'] == 'emergency_stop' and call['success'], err
+    assert_ramps_to_zero(applied(bag), call['sample'])
 
 
 def test_killing_the_ros_side_ramps_the_loop_to_0_v_and_ends_it(driven_config, probe_node):
@@ -218,12 +213,7 @@ def test_stopping_the_ros_side_ramps_to_0_v_and_the_bag_shows_it(tmp_path, drive
     assert proc.returncode == 3, err
     summary = json.loads(out)
     assert summary['ended'] == 'ROS side lost' and summary['ros_side_lost'] is not None
-    volts = applied(bag)
-    lost = summary['ros_side_lost']
-    assert np.abs(volts[:lost]).max() > 1.0 and volts[-1] == 0.0
-    _, periods = ramp_after_peak(volts[lost - 1:])
-    assert periods is not None
-    assert periods <= np.ceil(np.abs(volts[lost - 1]) / (SLEW_V_PER_S / RATE_HZ)) + 1
+    assert_ramps_to_zero(applied(bag), summary['ros_side_lost'])
 
 
 def test_killing_the_loop_keeps_the_samples_run_and_says_it(tmp_path, driven_config,
