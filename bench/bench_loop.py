@@ -31,6 +31,7 @@ RATES_HZ = (2000.0, 5000.0, 10000.0, 20000.0)
 VARIANT_RATE_HZ = 10000.0
 MAX_MISS_FRACTION = 1e-3  # "real time": under 0.1 % of the deadlines missed
 STORM_HZ = 50.0
+STORM_START_S = 10.0  # the storm outlasts the loop's start-up by this much
 
 
 def driven_config(directory):
@@ -79,9 +80,12 @@ arm = node.create_client(Trigger, '/actuator_driver/arm')
 for client in (sets, estop, arm):
     client.wait_for_service(timeout_sec=60)
 counts = dict(sets=0, estops=0, arms=0)
-end = time.monotonic() + {duration}
+start = time.monotonic()
+end = start + {duration}
 k = 0
 while time.monotonic() < end:
+    while time.monotonic() < start + k / {hz}:  # answers and the like until the next slot
+        rclpy.spin_once(node, timeout_sec=max(0.0, start + k / {hz} - time.monotonic()))
     gain = 0.2 + 0.01 * (k % 20)
     sets.call_async(SetParameters.Request(
         parameters=[Parameter('gain', value=gain).to_parameter_msg()]))
@@ -91,7 +95,6 @@ while time.monotonic() < end:
     if k % int({hz}) == int({hz}) // 2:
         arm.call_async(Trigger.Request()); counts['arms'] += 1
     k += 1
-    rclpy.spin_once(node, timeout_sec=1.0 / {hz})
 print(counts, flush=True)
 '''
 
@@ -127,9 +130,9 @@ def main(argv=None):
                                      'loop': loop(config, rate, args.duration, fifo)}
         rate = VARIANT_RATE_HZ
         recorded = loop(config, rate, args.duration, fifo, pathlib.Path(tmp) / 'bag')
-        stormer = storm(args.duration + 30.0)
+        stormer = storm(args.duration + STORM_START_S)
         stormed = loop(config, rate, args.duration, fifo)
-        stormer.terminate()
+        stormed['storm'] = stormer.communicate(timeout=args.duration + 120)[0].strip()
         report['variants'] = {'floor': floor(rate, args.duration, fifo),
                               'recording': recorded, 'storm': stormed}
     real_time = [r for r, runs in report['rates'].items()
@@ -149,6 +152,7 @@ def main(argv=None):
         print(f'{VARIANT_RATE_HZ:>8.0f} Hz {kind:>11s} {describe(run)}')
     bag = report['variants']['recording']['bag_messages']
     print(f'recorded: {bag}')
+    print(f'storm: {report["variants"]["storm"]["storm"]}')
     print(f'highest rate under {MAX_MISS_FRACTION:.1%} misses: '
           f'{report["highest_real_time_rate_hz"]}')
     return 0
