@@ -24,6 +24,10 @@ node receives with its own ``sample_rate_hz``.
 import math
 
 DEFAULT_SAMPLE_RATE_HZ = 2000.0  # every node's sample_rate_hz unless a params file says
+# A real-time run (graph or rig loop) that misses more of its deadlines than this, over at
+# least MIN_SAMPLES_JUDGED samples, is not real time any more, and says so.
+MAX_MISS_FRACTION = 0.01
+MIN_SAMPLES_JUDGED = 100
 RATE_CHECK_SPACINGS = 16  # stamp spacings a node looks at, from its first sample on
 RATE_TOLERANCE = 0.01  # relative: a stamp spacing this close to the period agrees
 

@@ -23,12 +23,10 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from shearpiezo_ros import cdr, topics
 from shearpiezo_ros.analysis import LatencyHistogram
 from shearpiezo_ros.nodes.common import RateMeter, RigNode, main_for
+from shearpiezo_ros.sample_sync import MAX_MISS_FRACTION, MIN_SAMPLES_JUDGED
 from sim_node.rig_sim import (DISTURBANCE_DEFAULTS, DISTURBANCE_HELP, DaqOutputWatchdog,
                               SimulatedRig, beam_model, daq_wall_timeout_s, disturbance_spec)
 
-# A real-time run that misses more of its deadlines than this is not real time any more.
-MAX_MISS_FRACTION = 0.01
-MIN_SAMPLES_JUDGED = 100
 
 # What sim_node publishes per sample (or every clock_decimation samples)
 SAMPLE_TOPICS = (topics.CLOCK, topics.SAMPLE_CLOCK, topics.BASE_ACCELERATION,

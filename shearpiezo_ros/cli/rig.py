@@ -6,10 +6,10 @@ import math
 import sys
 
 from shearpiezo_ros import params_files, paths
+from shearpiezo_ros.sample_sync import MAX_MISS_FRACTION
 
 DEFAULT_RATE_HZ = 10000.0  # the paper's rig (cRIO-9039)
 MAX_SAMPLES = 6_000_000  # every sample is held in memory until the bag is written (576 MB)
-MAX_MISS_FRACTION = 0.01  # above this the run was not real time, and is said so
 
 
 def register(subparsers):

@@ -20,6 +20,7 @@ import time
 
 import numpy as np
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 
 from shearpiezo_ros import topics
@@ -29,6 +30,7 @@ from shearpiezo_ros.rig import handoff
 from shearpiezo_ros.rig import loop as rig_loop
 from shearpiezo_ros.rig.handoff import LOOP_ALIVE_NS, ROS_ALIVE_NS, SAMPLES_DONE
 
+DIAGNOSTICS_PERIOD_S = 1.0
 HEARTBEAT_S = 0.01  # this side says it is alive, and reads the loop's messages, this often
 CALL_TIMEOUT_S = 1.0  # a service call waits this long for the loop's answer
 LOOP_START_TIMEOUT_S = 60.0
@@ -102,9 +104,13 @@ class Host:
     """This side's own node: its heartbeat, the loop's messages, /rig/parameter_log kept
     for the bag, and the latest sample on the per-sample topics every ``live_period_s``."""
 
-    def __init__(self, link, live_period_s):
+    def __init__(self, link, live_period_s, paced):
         self.link, self.shared = link, link.shared
         self.node = rclpy.create_node('rig_loop')
+        self.misses = rig_loop.MissCount(link.period_ns) if paced else None
+        self._said_not_real_time = False
+        self._diagnostics = self.node.create_publisher(
+            topics.DIAGNOSTICS.type, topics.DIAGNOSTICS.name, topics.DIAGNOSTICS.qos)
         self.events = []
         self.node.create_subscription(topics.PARAMETER_LOG.type, topics.PARAMETER_LOG.name,
                                       self._keep, topics.PARAMETER_LOG.qos, raw=True)
@@ -115,10 +121,37 @@ class Host:
             self._live = {t: topics.ScalarPublisher(self.node.create_publisher(
                 t.type, t.name, t.qos)) for t in LIVE_TOPICS}
             self.node.create_timer(live_period_s, self._publish_latest, clock=steady)
+        self.node.create_timer(DIAGNOSTICS_PERIOD_S, self._report_timing, clock=steady)
 
     def beat(self):
         self.shared.words[ROS_ALIVE_NS] = time.monotonic_ns()
         self.link.pump()
+
+    def _report_timing(self):
+        """The loop's deadline misses on /diagnostics; above MAX_MISS_FRACTION said loudly,
+        once, in the log too."""
+        done = int(self.shared.words[SAMPLES_DONE])
+        status = DiagnosticStatus(name=self.node.get_fully_qualified_name(),
+                                  hardware_id='shearpiezo_rig', level=DiagnosticStatus.OK,
+                                  message=f'{done} samples, not paced')
+        if self.misses is not None:
+            self.misses.update(self.shared.rows, done)
+            misses = self.misses.misses
+            status.message = (f'{misses} deadline misses in {done} samples '
+                              f'({100 * misses / max(done, 1):.2f} %)')
+            status.level = DiagnosticStatus.WARN if misses else DiagnosticStatus.OK
+            if self.misses.too_many:
+                status.level = DiagnosticStatus.ERROR
+                status.message = f'not real time: {status.message}'
+                if not self._said_not_real_time:
+                    self._said_not_real_time = True
+                    self.node.get_logger().error(status.message)
+        status.values = [KeyValue(key='samples', value=str(done)),
+                         KeyValue(key='deadline_misses', value=str(
+                             self.misses.misses if self.misses else 0))]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.node.get_clock().now().to_msg()
+        self._diagnostics.publish(array)
 
     def _keep(self, data):
         sec, nanosec = np.frombuffer(bytes(data[4:12]), '<i4')
@@ -155,7 +188,7 @@ def run(config, rate_hz, duration_s, record=None, pace=True, ros_timeout_s=1.0,
             clock_decimation = sim.values()['clock_decimation']
             sim.destroy_node()  # its rig is stepped inside the loop
             link = LoopLink(shared, round(1e9 / rate_hz))
-            host = Host(link, live_period_s)
+            host = Host(link, live_period_s, pace)
             executor = make_executor(nodes[0].get_parameter('executor').value)
             for node in by_name.values():
                 node.loop_link = link

@@ -15,6 +15,7 @@ import numpy as np
 
 from shearpiezo_ros.ppf import SwitchedPPF
 from shearpiezo_ros.rig.cores import DRIVER_SERVICES, Acquisition, Driver, Laser, period_ns
+from shearpiezo_ros.sample_sync import MAX_MISS_FRACTION, MIN_SAMPLES_JUDGED
 
 RIG_NODES = ('sensor_acquisition', 'tip_laser', 'ppf_controller', 'actuator_driver')
 # One row per sample; flags are 0.0 or 1.0 as the topics carry them in y.
@@ -197,3 +198,22 @@ def misses(rows, period_ns_):
     write is more than a period after the period's start."""
     return int(np.count_nonzero(rows[:, COLUMN['wake_late_ns']]
                                 + rows[:, COLUMN['write_latency_ns']] > period_ns_))
+
+
+class MissCount:
+    """Deadline misses of a paced run's rows, counted as the rows come in."""
+
+    def __init__(self, period_ns_):
+        self.period_ns = period_ns_
+        self.samples = self.misses = 0
+
+    def update(self, rows, done):
+        """Count rows ``[samples, done)`` of ``rows``."""
+        self.misses += misses(rows[self.samples:done], self.period_ns)
+        self.samples = done
+
+    @property
+    def too_many(self):
+        """More than MAX_MISS_FRACTION of the samples so far missed: not real time."""
+        return (self.samples >= MIN_SAMPLES_JUDGED
+                and self.misses > MAX_MISS_FRACTION * self.samples)

@@ -102,6 +102,11 @@ COMMANDS = {
         'shearpiezo graph up --composed --duration nan'),
     'shearpiezo graph up --realtime': Background(
         'shearpiezo graph up --realtime --lockstep', graph_ready),
+    'shearpiezo rig loop --duration 2 --record runs/loop': Run(
+        'shearpiezo rig loop --duration 2 --rate-hz 0', files=('runs/loop/metadata.yaml',)),
+    'shearpiezo rig loop --rate-hz 2000 --duration 1 --as-fast-as-possible --json': Run(
+        'shearpiezo rig loop --rate-hz 2000 --duration 1 --cpus x'),
+    'shearpiezo bag replay runs/loop': Run('shearpiezo bag replay runs/no_such_bag'),
     f'shearpiezo bag info {BAG}': Run('shearpiezo bag info no_such_bag'),
     f'shearpiezo bag replay {BAG}': Run('shearpiezo bag replay config'),
     f'shearpiezo bag export {BAG} -o run.npz --topics /sensor/voltage /laser/tip_displacement':

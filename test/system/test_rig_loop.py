@@ -250,3 +250,28 @@ def test_an_existing_bag_is_refused_before_the_run(tmp_path):
     (tmp_path / 'taken').mkdir()
     result = rig_loop('--duration', 0.01, '--record', tmp_path / 'taken')
     assert result.returncode == 2 and 'exists' in result.stderr, result.stderr
+
+
+def test_the_nodes_report_the_loops_cores_and_the_loop_its_misses_on_diagnostics(
+        driven_config, probe_node):
+    from diagnostic_msgs.msg import DiagnosticArray
+    reports = {}
+
+    def keep(array):
+        for status in array.status:
+            reports[status.name] = {kv.key: kv.value for kv in status.values}
+    sub = probe_node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name, keep,
+                                         topics.DIAGNOSTICS.qos)
+    proc = start_rig_loop('--config', driven_config, '--duration', 60)
+    try:
+        wait_until(lambda: float(reports.get('/actuator_driver', {}).get('rate_hz', 0)) > 1000
+                   and int(reports.get('/rig_loop', {}).get('samples', 0)) > 1000, 60,
+                   what='the loop stepping the driver and counting its misses')
+        assert reports['/actuator_driver']['state'] == 'ARMED'
+        assert int(reports['/sensor_acquisition']['samples']) > 1000
+        assert 'deadline_misses' in reports['/rig_loop']
+    finally:
+        probe_node.destroy_subscription(sub)
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=120)
+    assert proc.returncode == 130

@@ -67,3 +67,18 @@ def test_a_change_the_loops_core_refuses_faults_the_driver_instead_of_running_on
     status = loop.driver.safety.status
     assert status.state.name == 'FAULT' and "refused ppf_controller's change" in \
         status.fault_reason and loop.changes == [] and loop.ppf.controller.params.gain != 5.0
+
+
+def test_misses_are_counted_as_rows_come_in_and_judged_past_one_percent():
+    rows = np.zeros((1000, len(rig_loop.COLUMNS)))
+    late = rig_loop.COLUMN['wake_late_ns']
+    rows[:8, late] = 600_000  # 8 periods of 0.5 ms woke past their deadline
+    count = rig_loop.MissCount(500_000)
+    count.update(rows, 50)
+    assert (count.misses, count.samples, count.too_many) == (8, 50, False)  # too few to judge
+    count.update(rows, 1000)
+    assert count.misses == 8 and not count.too_many  # 0.8 %
+    rows[600:700, late] = 600_000
+    again = rig_loop.MissCount(500_000)
+    again.update(rows, 1000)
+    assert again.misses == 108 and again.too_many
