@@ -93,6 +93,10 @@ class LoopBackend:
     fault = ''
     watchdog_expired = False
 
+    def prepare(self, samples):
+        """Before a real-time run of ``samples`` periods: compute now what a period would
+        otherwise compute now and then (a simulated disturbance); nothing by default."""
+
     def read(self):
         raise NotImplementedError
 

@@ -17,13 +17,23 @@ class SeededNoise:
         self._cache = (None, None)  # (block index, samples)
         # (first sample, samples as floats) of the block at() serves; inf: none yet
         self._floats = (math.inf, [])
+        self._drawn = {}  # block index -> its samples as floats, drawn ahead by prepare()
+
+    def prepare(self, samples):
+        """Draw the blocks of samples ``0 .. samples - 1`` now (32 bytes a sample): a
+        real-time loop then never pays a block's draw (about 0.2-0.3 ms, every 4096
+        samples) inside a period."""
+        for block in range(math.ceil(samples / BLOCK)):
+            self._drawn[block] = self._block(block).tolist()
 
     def at(self, k):
         """Standard normal value of sample ``k`` (int >= 0), a float."""
         first, values = self._floats
         if not first <= k < first + BLOCK:
             block = k // BLOCK
-            first, values = block * BLOCK, self._block(block).tolist()
+            # kept, not popped: freeing a spent block's 4096 floats costs tens of us too
+            values = self._drawn.get(block) or self._block(block).tolist()
+            first = block * BLOCK
             self._floats = (first, values)
         return values[k - first]
 

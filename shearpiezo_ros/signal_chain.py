@@ -363,6 +363,11 @@ class LaserSensor:
         k = itertools.count(int(sample_index))  # consecutive samples from sample_index
         return _elementwise(lambda z: self.measure_one(z, next(k)), displacement_m)
 
+    def prepare(self, samples):
+        """Draw the noise of samples ``0 .. samples - 1`` ahead (see
+        :meth:`shearpiezo_ros.seeded_noise.SeededNoise.prepare`)."""
+        self._noise.prepare(samples)
+
     def measure_one(self, displacement_m, sample_index):
         """:meth:`measure` of one displacement [m] at sample ``sample_index`` (an int), in
         plain floats (a node's per-sample path): (reading [m], in_range)."""

@@ -154,6 +154,12 @@ class BaseDisturbance:
             self._value_cache = (first, values)
         return values[k - first]
 
+    def prepare(self, k0, n):
+        """Compute samples ``k0 .. k0 + n - 1`` now (32 bytes a sample), for :meth:`value`
+        to serve: a real-time loop then never pays a block (about 60 us every 256 samples)
+        inside a period."""
+        self._value_cache = (k0, self.block(k0, n).tolist())
+
     def block(self, k0, n):
         """z1'' at samples ``k0 .. k0 + n - 1`` [m/s^2], shape (n,)."""
         for name, value in (('k0', k0), ('n', n)):

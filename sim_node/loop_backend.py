@@ -40,6 +40,9 @@ class SimulationBackend(LoopBackend):
     def output_v(self):
         return 0.0 if self.watchdog_expired or self.daq.held is None else self.daq.written_v
 
+    def prepare(self, samples):
+        self.rig.disturbance.prepare(self.rig.k, samples)
+
     def read(self):
         return self.rig.sample()
 

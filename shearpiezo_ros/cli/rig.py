@@ -9,7 +9,9 @@ from shearpiezo_ros import params_files, paths
 from shearpiezo_ros.sample_sync import MAX_MISS_FRACTION
 
 DEFAULT_RATE_HZ = 10000.0  # the paper's rig (cRIO-9039)
-MAX_SAMPLES = 6_000_000  # every sample is held in memory until the bag is written (576 MB)
+# Every sample is held until the bag is written (96 bytes a row), and the laser noise and a
+# simulated disturbance are computed ahead (32 bytes a sample each): 576 MB at most.
+MAX_SAMPLES = 3_600_000
 
 
 def register(subparsers):
@@ -97,7 +99,8 @@ def run_loop(args):
                   'cpus': args.cpus}
     try:
         result = rig_loop.run(config, args.rate_hz, args.duration, args.record, args.pace,
-                              args.ros_timeout, args.live_period, scheduling, args.overwrite)
+                              args.ros_timeout, args.live_period, scheduling, args.overwrite,
+                              getattr(args, 'ros_args', ()))
     except rig_loop.LoopFailed as failed:
         kept = f'; the samples run are in {failed.bag}' if getattr(failed, 'bag', None) else ''
         print(f'{args.prog}: error: {failed}{kept}', file=sys.stderr)
@@ -139,10 +142,18 @@ def describe(result):
 
 
 def main(argv=None):
-    """The ``rig_loop`` executable: ``shearpiezo rig loop`` by another name."""
+    """The ``rig_loop`` executable: ``shearpiezo rig loop`` by another name, which also
+    takes ROS arguments after ``--ros-args`` (``--params-file F``, ``-p name:=value``), as
+    ``ros2 run shearpiezo_ros rig_loop`` passes them: they come after ``--config``'s file,
+    so they win over it."""
     from shearpiezo_ros.cli.main import OneLineParser, run_command
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ours, ros_args = (argv[:argv.index('--ros-args')], argv[argv.index('--ros-args') + 1:]) \
+        if '--ros-args' in argv else (argv, [])
+
     def parser_of():
         parser = OneLineParser(prog='rig_loop', description=__doc__)
         add_options(parser)
+        parser.set_defaults(ros_args=ros_args)
         return parser
-    return run_command(parser_of, sys.argv[1:] if argv is None else argv, 'rig_loop')
+    return run_command(parser_of, ours, 'rig_loop')

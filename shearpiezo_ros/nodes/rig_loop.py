@@ -168,18 +168,20 @@ class Host:
 
 
 def run(config, rate_hz, duration_s, record=None, pace=True, ros_timeout_s=1.0,
-        live_period_s=0.05, scheduling=None, overwrite=False):
+        live_period_s=0.05, scheduling=None, overwrite=False, ros_args=()):
     """Build the rig nodes from the params file ``config`` at ``rate_hz``, run the loop in
     its own process for ``duration_s`` [s] (paced, or as fast as possible), write the bag
     to ``record`` (a new directory, or None) and return the run's summary (a dict).
     A stop signal ends the run early: the loop ramps to 0 V and the bag holds the samples
-    run so far (``summary['ended']`` says so)."""
+    run so far (``summary['ended']`` says so). ``ros_args``: more ROS arguments for the
+    nodes, after the params file's."""
     from shearpiezo_ros import signals
     samples = round(duration_s * rate_hz)
     shared = handoff.Shared.create(samples)
     process = None
     try:
-        with composed(config, ros_args=['-p', f'sample_rate_hz:={float(rate_hz)}']) as nodes:
+        with composed(config, ros_args=[*ros_args, '-p',
+                                        f'sample_rate_hz:={float(rate_hz)}']) as nodes:
             by_name = {node.get_name(): node for node in nodes}
             sim = by_name.pop('sim_node')
             start = {'rate_hz': float(rate_hz), 'pace': pace, 'ros_timeout_s': ros_timeout_s,

@@ -121,6 +121,13 @@ class RigLoop:
             if fault:
                 self.driver.core.fault(fault)
 
+    def prepare(self, samples):
+        """Before a real-time run of ``samples`` periods: what the cores would otherwise
+        compute in a period now and then (the laser's noise, a simulated disturbance) is
+        computed now."""
+        self.laser.sensor.prepare(self.k + samples)
+        self.backend.prepare(samples)
+
     def core_of(self, node):
         """The core that takes ``node``'s parameter changes (``apply(values)``)."""
         return {'ppf_controller': self.ppf, 'actuator_driver': self.driver}[node]

@@ -140,13 +140,16 @@ COMMANDS = {
         files=('out/identify/summary.json',)),
     'shearpiezo experiment identify': Run(
         'shearpiezo experiment identify --sample-rate 0', files=('out/identify/summary.json',)),
-    'shearpiezo experiment time-response --gain 0.3 --zeta1 0.11 --amplitude 1': Run(
-        'shearpiezo experiment time-response --gain 1.5',
+    'shearpiezo experiment identify --loop --sample-rate 10000': Run(
+        'shearpiezo experiment identify --loop --sample-rate 1e6',
+        files=('out/identify/summary.json',)),
+    'shearpiezo experiment time-response --gain 0.3 --zeta1 0.11 --amplitude 1 --loop': Run(
+        'shearpiezo experiment time-response --gain 1.5 --loop',
         files=('out/time-response/summary.json',)),
-    'shearpiezo experiment gains --gains 0.3 --zeta1 0.11 --period 1': Run(
-        'shearpiezo experiment gains --gains 0.3,2', files=('out/gains/summary.json',)),
-    'shearpiezo experiment tune --zeta1 0.11': Run(
-        'shearpiezo experiment tune --zeta1 1', files=('out/tune/summary.json',)),
+    'shearpiezo experiment gains --gains 0.3 --zeta1 0.11 --period 1 --loop': Run(
+        'shearpiezo experiment gains --gains 0.3,2 --loop', files=('out/gains/summary.json',)),
+    'shearpiezo experiment tune --zeta1 0.11 --loop': Run(
+        'shearpiezo experiment tune --zeta1 1 --loop', files=('out/tune/summary.json',)),
     'make bench': Elsewhere('test/bench/test_bench_smoke.py::bench_graph'),
     'BENCH_QUICK=1 make bench': Elsewhere('test/bench/test_bench_smoke.py::bench_graph'),
 }

@@ -83,3 +83,23 @@ def test_ros2_run_starts_each_node_with_its_arguments(executable, colcon_install
         assert group.stop(proc) in (0, -2), 'the node did not shut down cleanly on SIGINT'
     finally:
         group.stop_all()
+
+
+def test_ros2_run_finds_the_rig_loop_and_passes_it_ros_arguments(colcon_install, tmp_path):
+    env = sourced_environment(colcon_install)
+    path = colcon_install / 'shearpiezo_ros' / 'lib' / 'shearpiezo_ros' / 'rig_loop'
+    params_file = tmp_path / 'params.yaml'
+    params_file.write_text(yaml.safe_dump({'ppf_controller': {'ros__parameters': {
+        'enabled': True, 'gain': 0.25}}}))
+    bag = tmp_path / 'bag'
+    run = subprocess.run([str(path), '--rate-hz', '2000', '--duration', '0.5',
+                          '--as-fast-as-possible', '--record', str(bag), '--json',
+                          '--ros-args', '--params-file', str(params_file)],
+                         env=env, capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    import json
+    assert json.loads(run.stdout)['samples'] == 1000
+    from shearpiezo_ros.bag import parameters
+    from shearpiezo_ros.bag.reader import open_bag
+    values = parameters.timeline(open_bag(bag), '/ppf_controller').at(0)
+    assert values['gain'] == 0.25 and values['enabled'] is True

@@ -13,3 +13,11 @@ def test_a_sample_is_its_value_among_any_indices_whatever_came_before(seed, ks):
     assert all(type(v) is float for v in values)
     expected = fresh.at_indices(np.array(ks, dtype=int))
     assert np.array(values, dtype=float).tobytes() == expected.tobytes()
+
+
+def test_noise_drawn_ahead_is_the_noise_drawn_on_demand():
+    """prepare() moves the draws out of a real-time loop's periods, not the values."""
+    ahead, on_demand = SeededNoise(3), SeededNoise(3)
+    ahead.prepare(3 * BLOCK + 5)
+    ks = [0, 1, BLOCK - 1, BLOCK, 2 * BLOCK + 7, 3 * BLOCK + 4, 5 * BLOCK]
+    assert [ahead.at(k) for k in ks] == [on_demand.at(k) for k in ks]

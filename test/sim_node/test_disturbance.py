@@ -164,3 +164,12 @@ def test_block_rejects_bad_indices(k0, n):
 def test_rejects_bad_sample_rate():
     with pytest.raises(ValueError, match='sample_rate_hz'):
         BaseDisturbance(0.0)
+
+
+def test_a_disturbance_computed_ahead_is_the_one_computed_block_by_block():
+    """prepare() moves the computation out of a real-time loop's periods, not the values."""
+    spec = {'mode': 'chirp', 'amplitude_m_per_s2': 2.0, 'f0_hz': 1.0, 'f1_hz': 500.0,
+            'duration_s': 0.5, 'sweep': 'log', 'start_s': 0.01}
+    ahead, by_blocks = BaseDisturbance(2000.0, spec), BaseDisturbance(2000.0, spec)
+    ahead.prepare(0, 1500)
+    assert [ahead.value(k) for k in range(2000)] == [by_blocks.value(k) for k in range(2000)]

@@ -234,7 +234,7 @@ def test_killing_the_loop_keeps_the_samples_run_and_says_it(tmp_path, driven_con
     (['--rate-hz', '0'], "argument --rate-hz: must be > 0"),
     (['--rate-hz', 'fast'], "'fast' is not a number of Hz"),
     (['--duration', '-1'], 'argument --duration: must be > 0'),
-    (['--duration', '1e6'], 'samples; at most 6000000 are held'),
+    (['--duration', '1e6'], 'samples; at most 3600000 are held'),
     (['--cpus', 'x'], "'x' is not a comma-separated list of CPU numbers"),
     (['--config', '/nonexistent.yaml'], '/nonexistent.yaml'),
     (['--bogus'], 'unrecognized arguments: --bogus'),
