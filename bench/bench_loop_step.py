@@ -24,7 +24,7 @@ from shearpiezo_ros.ppf import SwitchedPPF  # noqa: E402
 from shearpiezo_ros.rig import loop as rig_loop  # noqa: E402
 from shearpiezo_ros.rig.cores import Acquisition, Driver, Laser  # noqa: E402
 from sim_node.loop_backend import SimulationBackend  # noqa: E402
-from test_loop import SHIPPED, SIM_ADDED_SINCE, logged_values, open_bag  # noqa: E402
+from shipped_loop import SHIPPED, SIM_ADDED_SINCE, logged_values, open_bag  # noqa: E402
 
 TARGET_US = 25.0
 

@@ -75,7 +75,9 @@ def assert_ramps_to_zero(volts, k):
     assert np.abs(volts[:k]).max() > 1.0, 'the actuator was not driven before it was stopped'
     after = np.abs(volts[k - 1:])
     assert np.all(np.diff(after) <= 0.0) and np.all(np.diff(after) >= -step_v)
-    assert after[int(np.ceil(held / step_v)) + 1] == 0.0 and not after[-1]
+    at_zero = np.nonzero(after == 0.0)[0]
+    assert len(at_zero) and at_zero[0] <= np.ceil(held / step_v) + 1
+    assert np.all(after[at_zero[0]:] == 0.0)
 
 
 def wait_until_live(probe_node, predicate, what):
@@ -225,7 +227,9 @@ def test_killing_the_loop_keeps_the_samples_run_and_says_it(tmp_path, driven_con
     os.kill(loop_pid, signal.SIGKILL)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 1, err
-    (line,) = err.strip().splitlines()
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    (line,) = lines
     assert 'the rig loop exited with status -9 at sample' in line and str(bag) in line
     assert len(applied(bag)) > 0
 
@@ -264,11 +268,12 @@ def test_the_nodes_report_the_loops_cores_and_the_loop_its_misses_on_diagnostics
                                          topics.DIAGNOSTICS.qos)
     proc = start_rig_loop('--config', driven_config, '--duration', 60)
     try:
+        # each node reports once a second, at a phase of its own
         wait_until(lambda: float(reports.get('/actuator_driver', {}).get('rate_hz', 0)) > 1000
+                   and int(reports.get('/sensor_acquisition', {}).get('samples', 0)) > 1000
                    and int(reports.get('/rig_loop', {}).get('samples', 0)) > 1000, 60,
-                   what='the loop stepping the driver and counting its misses')
+                   what='the loop stepping the cores and counting its misses')
         assert reports['/actuator_driver']['state'] == 'ARMED'
-        assert int(reports['/sensor_acquisition']['samples']) > 1000
         assert 'deadline_misses' in reports['/rig_loop']
     finally:
         probe_node.destroy_subscription(sub)

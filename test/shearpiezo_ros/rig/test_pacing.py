@@ -229,16 +229,21 @@ def test_pacing_and_recording_allocate_nothing_that_grows_with_the_periods():
         stats.record(pacer.wait(), now_ns() - pacer.period_start_ns, False)
     tracemalloc.start()
     try:
-        before, _ = tracemalloc.get_traced_memory()
+        before = tracemalloc.take_snapshot()
         for _ in range(3000):
             lateness_ns = pacer.wait()
             written_ns = now_ns()
             stats.record(lateness_ns, written_ns - pacer.period_start_ns,
                          written_ns > pacer.deadline_ns)
-        after, _ = tracemalloc.get_traced_memory()
+        after = tracemalloc.take_snapshot()
     finally:
         tracemalloc.stop()
-    assert after - before < 2_000  # a list of 3000 periods would hold > 24 kB
+    # what the pacing module itself holds (other threads of a test worker, a ROS probe's
+    # executor, allocate meanwhile too)
+    mine = [tracemalloc.Filter(True, pacing.__file__)]
+    grown = sum(stat.size_diff for stat in after.filter_traces(mine).compare_to(
+        before.filter_traces(mine), 'filename'))
+    assert grown < 2_000  # a list of 3000 periods would hold > 24 kB
 
 
 def test_the_rig_modules_load_without_rclpy():
