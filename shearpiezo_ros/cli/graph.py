@@ -76,9 +76,17 @@ def run_up(args):
     with claim_domain() as claim:
         check = DiscoveryCheck()
         check.start()
-        if args.composed:
-            return run_composed(config, sim_overrides(args), args.strict, check)
-        return run_processes(config, sim_overrides(args), args.strict, claim.fileno(), check)
+        try:
+            if args.composed:
+                return run_composed(config, sim_overrides(args), args.strict, check)
+            return run_processes(config, sim_overrides(args), args.strict, claim.fileno(),
+                                 check)
+        finally:
+            # A stop can cut the look short: it ends within one poll and shuts its rclpy
+            # context down; a process leaving with that context alive dies in C++
+            # ('terminate called without an active exception').
+            check.cancelled.set()
+            check.join(2.0)
 
 
 def check_sections(config, strict):
@@ -116,10 +124,11 @@ class DiscoveryCheck(threading.Thread):
         super().__init__(daemon=True)
         self.wait_s = wait_s
         self.found, self.error = set(), None
+        self.cancelled = threading.Event()
 
     def run(self):
         try:
-            self.found = running_rig_nodes(self.wait_s)
+            self.found = running_rig_nodes(self.wait_s, self.cancelled)
         except Exception as error:  # noqa: BLE001 (reported by result(), in the main thread)
             self.error = error
 
@@ -137,8 +146,9 @@ class DiscoveryCheck(threading.Thread):
                              f'another ROS_DOMAIN_ID')
 
 
-def running_rig_nodes(wait_s):
-    """Names of the rig's nodes that DDS discovery finds within ``wait_s`` [s]."""
+def running_rig_nodes(wait_s, cancelled):
+    """Names of the rig's nodes that DDS discovery finds within ``wait_s`` [s], or until
+    ``cancelled`` (a threading.Event) is set."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
     context = rclpy.Context()
@@ -148,8 +158,7 @@ def running_rig_nodes(wait_s):
                                  start_parameter_services=False)
         deadline = time.monotonic() + wait_s
         found = set()
-        while not found and time.monotonic() < deadline:
-            time.sleep(0.05)
+        while not found and time.monotonic() < deadline and not cancelled.wait(0.05):
             found = set(node.get_node_names()) & set(NODE_NAMES)
         node.destroy_node()
         return found

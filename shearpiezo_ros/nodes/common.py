@@ -309,11 +309,7 @@ def spin_nodes(nodes, executor_kind='events'):
     graph never lets a slice end on its timeout, though: the signal handler (run between
     two Python callbacks) therefore completes the future the slice waits for.
     """
-    executor = make_executor(executor_kind)
     finished = Future()
-    for node in nodes:
-        executor.add_node(node)
-        node.finished.add_done_callback(lambda _: finished.done() or finished.set_result(True))
     stop = []
 
     def on_signal(signum, _frame):
@@ -321,7 +317,13 @@ def spin_nodes(nodes, executor_kind='events'):
         if not finished.done():
             finished.set_result(True)
 
+    # Before the executor exists: a Stopped raised between its creation and the try below
+    # would leave it unshut, its C++ side running at exit.
     previous = signals.install(on_signal)
+    executor = make_executor(executor_kind)
+    for node in nodes:
+        executor.add_node(node)
+        node.finished.add_done_callback(lambda _: finished.done() or finished.set_result(True))
     # Everything built so far lives as long as the nodes: keep it out of the collector's
     # sweeps, which would otherwise stall a sample now and then for milliseconds.
     gc.collect()

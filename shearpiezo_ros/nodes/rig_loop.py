@@ -172,70 +172,87 @@ def run(config, rate_hz, duration_s, record=None, pace=True, ros_timeout_s=1.0,
     """Build the rig nodes from the params file ``config`` at ``rate_hz``, run the loop in
     its own process for ``duration_s`` [s] (paced, or as fast as possible), write the bag
     to ``record`` (a new directory, or None) and return the run's summary (a dict).
-    A stop signal ends the run early: the loop ramps to 0 V and the bag holds the samples
-    run so far (``summary['ended']`` says so). ``ros_args``: more ROS arguments for the
-    nodes, after the params file's."""
+    A stop signal ends the run early (one during start-up, as soon as it has started): the
+    loop ramps to 0 V and the bag holds the samples run so far (``summary['ended']`` says
+    so). ``ros_args``: more ROS arguments for the nodes, after the params file's."""
     from shearpiezo_ros import signals
     samples = round(duration_s * rate_hz)
     shared = handoff.Shared.create(samples)
-    process = None
+    stops = []
+    # from here on a stop signal is noted, never raised: an executor must not be left
+    # running by an exception at exit
+    previous = signals.install(lambda signum, _frame: stops.append(signum))
     try:
         with composed(config, ros_args=[*ros_args, '-p',
                                         f'sample_rate_hz:={float(rate_hz)}']) as nodes:
-            by_name = {node.get_name(): node for node in nodes}
-            sim = by_name.pop('sim_node')
-            start = {'rate_hz': float(rate_hz), 'pace': pace, 'ros_timeout_s': ros_timeout_s,
-                     'scheduling': scheduling or {}, 'sim_values': sim.values(),
-                     'values': {name: by_name[name].values() for name in rig_loop.RIG_NODES}}
-            clock_decimation = sim.values()['clock_decimation']
-            sim.destroy_node()  # its rig is stepped inside the loop
-            link = LoopLink(shared, round(1e9 / rate_hz))
-            host = Host(link, live_period_s, pace)
-            executor = make_executor(nodes[0].get_parameter('executor').value)
+            run_ = Run(shared, stops, rate_hz, pace, record, overwrite)
+            return run_.with_nodes(nodes, {'ros_timeout_s': ros_timeout_s,
+                                           'scheduling': scheduling or {}}, live_period_s)
+    finally:
+        signals.restore(previous)
+        shared.close()
+
+
+class Run:
+    """One run of the loop beside the nodes (what :func:`run` builds)."""
+
+    def __init__(self, shared, stops, rate_hz, pace, record, overwrite):
+        self.shared, self.stops, self.rate_hz, self.pace = shared, stops, rate_hz, pace
+        self.record, self.overwrite = record, overwrite
+
+    def with_nodes(self, nodes, options, live_period_s):
+        """Spin ``nodes`` (the composed graph's) beside the loop's process until it is done;
+        the summary."""
+        by_name = {node.get_name(): node for node in nodes}
+        sim = by_name.pop('sim_node')
+        start = {'rate_hz': float(self.rate_hz), 'pace': self.pace, **options,
+                 'sim_values': sim.values(),
+                 'values': {name: by_name[name].values() for name in rig_loop.RIG_NODES}}
+        self.clock_decimation = sim.values()['clock_decimation']
+        sim.destroy_node()  # its rig is stepped inside the loop
+        self.link = link = LoopLink(self.shared, round(1e9 / self.rate_hz))
+        self.host = Host(link, live_period_s, self.pace)
+        executor = make_executor(nodes[0].get_parameter('executor').value)
+        process = None
+        try:
             for node in by_name.values():
                 node.loop_link = link
                 if node.SAMPLE_STAMPED_PARAMETERS:
                     link.parameter_logs[node.get_name()] = node.parameter_log
                 executor.add_node(node)
-            executor.add_node(host.node)
-            host.beat()
-            process = subprocess.Popen([sys.executable, '-m', 'shearpiezo_ros.rig.loop_process',
-                                        shared.name, str(samples)])
-            shared.to_loop.put(('start', start))
-            stops = []
-            previous = signals.install(lambda signum, _frame: stops.append(signum))
+            executor.add_node(self.host.node)
+            self.host.beat()
+            process = subprocess.Popen([sys.executable, '-m',
+                                        'shearpiezo_ros.rig.loop_process', self.shared.name,
+                                        str(self.shared.samples)])
+            self.shared.to_loop.put(('start', start))
             try:
-                _spin_until_done(executor, link, process, shared, stops)
+                _spin_until_done(executor, link, process, self.shared, self.stops)
             except LoopFailed as failed:  # what the loop ran is kept before it is said
-                failed.bag = finish(shared, link, host, record, overwrite, clock_decimation,
-                                    rate_hz, pace, samples, stops)['bag']
+                failed.bag = self.finish()['bag']
                 raise
-            finally:
-                signals.restore(previous)
-            host.beat()
-            result = finish(shared, link, host, record, overwrite, clock_decimation, rate_hz,
-                            pace, samples, stops)
+            self.host.beat()
+            return self.finish()
+        finally:
+            if process is not None and process.poll() is None:
+                process.kill()
+                process.wait()
             executor.shutdown(timeout_sec=1.0)
-            host.node.destroy_node()
-    finally:
-        if process is not None and process.poll() is None:
-            process.kill()
-            process.wait()
-        shared.close()
-    return result
+            self.host.node.destroy_node()
 
-
-def finish(shared, link, host, record, overwrite, clock_decimation, rate_hz, pace, samples,
-           stops):
-    """Write the samples run so far to the bag (if asked) and summarise the run."""
-    rows = shared.rows[:int(shared.words[SAMPLES_DONE])]
-    counts = None
-    if record is not None:
-        from shearpiezo_ros.rig.recording import write_loop_bag
-        # by stamp, in arrival order at a stamp: initial values before a change at sample 0
-        events = sorted(host.events, key=lambda event: event[0])
-        counts = write_loop_bag(record, rows, clock_decimation, events, overwrite)
-    return summary(rows, link, rate_hz, pace, record, counts, samples, stops)
+    def finish(self):
+        """Write the samples run so far to the bag (if asked) and summarise the run."""
+        shared = self.shared
+        rows = shared.rows[:int(shared.words[SAMPLES_DONE])]
+        counts = None
+        if self.record is not None:
+            from shearpiezo_ros.rig.recording import write_loop_bag
+            # by stamp, in arrival order at a stamp: initial values before a change at 0
+            events = sorted(self.host.events, key=lambda event: event[0])
+            counts = write_loop_bag(self.record, rows, self.clock_decimation, events,
+                                    self.overwrite)
+        return summary(rows, self.link, self.rate_hz, self.pace, self.record, counts,
+                       shared.samples, self.stops)
 
 
 def _spin_until_done(executor, link, process, shared, stops):
