@@ -91,8 +91,8 @@ def time_response(runs, out_dir, name='time_response.png', limit_v=None):
             axes[1].axhline(sign * limit_v, color='r', ls='--', lw=0.8)
     axes[0].set(ylabel='tip z2 (um)')
     axes[1].set(ylabel='voltage (V)', xlabel='time (s)')
-    for ax in axes:
-        ax.legend(fontsize='small')
+    for ax in axes:  # a fixed corner: matplotlib's 'best' over 10^5 points warns when slow
+        ax.legend(fontsize='small', loc='upper right')
     return _save(plt, fig, out_dir, name)
 
 

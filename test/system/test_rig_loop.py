@@ -227,7 +227,9 @@ def test_killing_the_loop_keeps_the_samples_run_and_says_it(tmp_path, driven_con
     os.kill(loop_pid, signal.SIGKILL)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 1, err
-    lines = err.strip().splitlines()
+    # one line says it; under the suite's load the loop may also have said it missed
+    # more than 1 % of its deadlines
+    lines = [line for line in err.strip().splitlines() if 'not real time' not in line]
     assert len(lines) == 1, err
     (line,) = lines
     assert 'the rig loop exited with status -9 at sample' in line and str(bag) in line
