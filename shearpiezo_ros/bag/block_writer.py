@@ -61,17 +61,8 @@ class Topic:
 class BlockBagWriter:
     """A new MCAP bag at ``path``, written a block of messages at a time.
 
-    Parameters
-    ----------
-    path : str or path-like
-        Bag directory; it must not exist, unless ``overwrite`` and it is a bag (the rules
-        and errors of ``store.BagWriter``).
-    storage : {'mcap'}
-        The only storage this writer writes.
-    version : {8, 9}
-        metadata.yaml version: 9 for Jazzy and Kilted, 8 for Humble.
-    overwrite : bool
-        Replace an existing bag at ``path`` (never a directory that is not a bag).
+    ``path``, ``version`` and ``overwrite`` as for :class:`shearpiezo_ros.bag.store.BagWriter`
+    (the same rules and errors); ``storage`` is 'mcap', the only one this writer writes.
 
     Raises
     ------
