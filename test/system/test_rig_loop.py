@@ -52,10 +52,26 @@ def rig_loop(*args, timeout=120):
                           env=user_environment())
 
 
+STARTED = []  # what start_rig_loop started, killed when the test ends however it ends
+
+
+@pytest.fixture(autouse=True)
+def no_orphans():
+    yield
+    while STARTED:
+        proc = STARTED.pop()
+        if proc.poll() is None:
+            for sig in (signal.SIGCONT, signal.SIGKILL):  # a stopped one too
+                os.killpg(proc.pid, sig)
+            proc.wait()
+
+
 def start_rig_loop(*args):
-    return subprocess.Popen([str(BIN / 'shearpiezo'), 'rig', 'loop', *map(str, args)],
+    proc = subprocess.Popen([str(BIN / 'shearpiezo'), 'rig', 'loop', *map(str, args)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=user_environment(), start_new_session=True)
+    STARTED.append(proc)
+    return proc
 
 
 def applied(bag_path):
