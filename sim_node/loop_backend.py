@@ -22,9 +22,12 @@ class SimulationBackend(LoopBackend):
         The loop runs in real time: the DAQ's hold is also ``daq_watchdog_periods`` of wall
         time, as its hardware clock's. Unpaced, time is the samples' only, and a loop
         stalled by the machine's load must not change the run.
+    clock : callable
+        The steady clock [s] the DAQ's wall-time hold is measured on.
     """
 
-    def __init__(self, values, sample_rate_hz, paced=True):
+    def __init__(self, values, sample_rate_hz, paced=True, clock=time.monotonic):
+        self.clock = clock
         model = beam_model(values)
         self.rig = SimulatedRig(model, sample_rate_hz, disturbance_spec(values, model))
         periods = values['daq_watchdog_periods']
@@ -34,7 +37,7 @@ class SimulationBackend(LoopBackend):
 
     @property
     def watchdog_expired(self):
-        return self.daq.expired(time.monotonic())
+        return self.daq.expired(self.clock())
 
     @property
     def output_v(self):
@@ -47,7 +50,7 @@ class SimulationBackend(LoopBackend):
         return self.rig.sample()
 
     def write(self, volts):
-        now = time.monotonic()
+        now = self.clock()
         self.daq.expired(now)  # written after the hold ran out: the output is at 0 V already
         self.daq.write(volts)
         self.rig.advance(self.daq.output(now))

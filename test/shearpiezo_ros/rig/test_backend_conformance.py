@@ -129,7 +129,7 @@ def test_a_late_write_finds_the_watchdog_expired(factory):
     """The loop came back after the hold ran out: the DAQ holds 0 V, not the late value."""
     backend = holding_40_v(factory, SHORT_HOLD_PERIODS)
     backend.read()
-    time.sleep(2 * hold_s(SHORT_HOLD_PERIODS))  # the loop hung longer than the hold
+    wait_for_expiry(backend, SHORT_HOLD_PERIODS)  # the loop hung longer than the hold
     backend.write(41.0)
     assert backend.watchdog_expired
     assert backend.output_v == 0.0
@@ -218,8 +218,7 @@ def test_an_expired_daq_watchdog_latches_the_drivers_fault_until_re_armed(factor
     safety = loop.driver.safety
     run_periods(loop, 200)
     assert safety.state is ArmState.ARMED
-    time.sleep(2 * hold_s(MEDIUM_HOLD_PERIODS))  # the loop stalled longer than the hold
-    assert loop.backend.watchdog_expired
+    wait_for_expiry(loop.backend, MEDIUM_HOLD_PERIODS)  # the loop stalled past the hold
     run_periods(loop, 1)
     assert safety.state is ArmState.FAULT
     assert 'watchdog' in safety.status.fault_reason
