@@ -6,6 +6,7 @@ import math
 import sys
 
 from shearpiezo_ros import params_files, paths
+from shearpiezo_ros.cli.graph import duration_s
 from shearpiezo_ros.sample_sync import MAX_MISS_FRACTION
 
 DEFAULT_RATE_HZ = 10000.0  # the paper's rig (cRIO-9039)
@@ -44,7 +45,7 @@ def add_options(parser):
     parser.add_argument('--ros-timeout', type=_positive('s', 60.0), default=1.0,
                         help='the loop ramps to 0 V when the ROS side is silent this long '
                              '[s] (default %(default)g)')
-    parser.add_argument('--live-period', type=_non_negative('s'), default=0.05,
+    parser.add_argument('--live-period', type=duration_s, default=0.05,
                         help='publish the latest sample on the per-sample topics this '
                              'often [s], 0 = never (default %(default)g)')
     parser.add_argument('--json', action='store_true', help='print the summary as one JSON '
@@ -60,13 +61,6 @@ def _positive(unit, top=math.inf):
             raise argparse.ArgumentTypeError(f"'{text}' is not a number of {unit}") from None
         if not (math.isfinite(value) and 0 < value <= top):
             raise argparse.ArgumentTypeError(f'must be > 0 and <= {top:g} {unit}, got {text}')
-        return value
-    return parse
-
-
-def _non_negative(unit):
-    def parse(text):
-        value = _positive(unit)(text) if text.strip() not in ('0', '0.0') else 0.0
         return value
     return parse
 

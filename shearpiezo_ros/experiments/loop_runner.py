@@ -44,20 +44,26 @@ def run(spec, progress=None):
     ppf = dict(values['ppf_controller'])
     events = [(0, parameter_event(0, v, True, node=f'/{name}'))
               for name, v in {**values, 'sim_node': sim_values}.items()]
-    started = reported = time.monotonic()
-    for k in range(samples):
+    reported = [time.monotonic()]
+
+    def before_period():
+        k = loop.k
         while switches and k * loop.period_ns >= switches[0][0] * 1e9:
             ppf.update(switches.pop(0)[1])
             loop.inbox.put(('apply', 'ppf_controller', dict(ppf)))
-        loop.step(rows[k])
         if progress is not None and k % CHECK_EVERY == 0 and \
-                time.monotonic() - reported > PROGRESS_S:
-            reported = time.monotonic()
+                time.monotonic() - reported[0] > PROGRESS_S:
+            reported[0] = time.monotonic()
             progress(k / samples)
+    started = time.monotonic()
+    rig_loop.run(loop, samples, rows=rows, watch=before_period)
     wall_s = time.monotonic() - started
-    events += [(k * loop.period_ns, parameter_event(k * loop.period_ns, changed_values(
-        values['ppf_controller'], v), False, node='/ppf_controller'))
-        for k, _, v in loop.changes]
+    before = values['ppf_controller']
+    for k, _, after in loop.changes:  # each event lists what changed since the one before
+        stamp = k * loop.period_ns
+        events.append((stamp, parameter_event(stamp, changed_values(before, after), False,
+                                              node='/ppf_controller')))
+        before = after
     if progress is not None:
         progress(1.0)
     if spec.bag is not None:
@@ -121,8 +127,11 @@ def _run_hook(hook, nodes):
     for node in [*nodes, helper]:
         executor.add_node(node)
     done = threading.Event()
-    spinner = threading.Thread(target=lambda: [executor.spin_once(timeout_sec=0.01)
-                                               for _ in iter(done.is_set, True)], daemon=True)
+
+    def spin():
+        while not done.is_set():
+            executor.spin_once(timeout_sec=0.01)
+    spinner = threading.Thread(target=spin, daemon=True)
     spinner.start()
     try:
         hook(helper)

@@ -18,17 +18,17 @@ import subprocess
 import sys
 import time
 
-import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 
-from shearpiezo_ros import topics
+from shearpiezo_ros import cdr, topics
 from shearpiezo_ros.nodes.common import make_executor
 from shearpiezo_ros.nodes.graph_nodes import composed
 from shearpiezo_ros.rig import handoff
 from shearpiezo_ros.rig import loop as rig_loop
 from shearpiezo_ros.rig.handoff import LOOP_ALIVE_NS, ROS_ALIVE_NS, SAMPLES_DONE
+from shearpiezo_ros.rig.pacing import percentiles_us
 
 DIAGNOSTICS_PERIOD_S = 1.0
 HEARTBEAT_S = 0.01  # this side says it is alive, and reads the loop's messages, this often
@@ -154,8 +154,8 @@ class Host:
         self._diagnostics.publish(array)
 
     def _keep(self, data):
-        sec, nanosec = np.frombuffer(bytes(data[4:12]), '<i4')
-        self.events.append((int(sec) * 1_000_000_000 + int(nanosec), bytes(data)))
+        # a ParameterEvent begins with its stamp, laid out as a Clock message is
+        self.events.append((cdr.unpack_clock(data), bytes(data)))
 
     def _publish_latest(self):
         done = int(self.shared.words[SAMPLES_DONE])
@@ -304,11 +304,3 @@ def summary(rows, link, rate_hz, paced, record, counts, samples, stops):
         'scheduling': link.started, 'warnings': link.warnings,
         'stop_signal': stops[0] if stops else None,
     }
-
-
-def percentiles_us(values_ns):
-    """{p50, p99, max} [us] of ``values_ns`` (None each when empty)."""
-    if not len(values_ns):
-        return {'p50': None, 'p99': None, 'max': None}
-    p50, p99, top = np.percentile(values_ns, [50, 99, 100]) / 1e3
-    return {'p50': float(p50), 'p99': float(p99), 'max': float(top)}

@@ -148,12 +148,14 @@ class Pacer:
         return now - start_ns
 
 
-def _percentiles_us(values_ns, largest_ns):
-    """p50, p99 of ``values_ns`` and ``largest_ns`` in us; None each if there are none."""
+def percentiles_us(values_ns, largest_ns=None):
+    """p50, p99 of ``values_ns`` and ``largest_ns`` (default: their largest) in us; None
+    each if there are none."""
     if not len(values_ns):
         return {'p50': None, 'p99': None, 'max': None}
     p50, p99 = np.percentile(values_ns, [50, 99]) / 1e3
-    return {'p50': float(p50), 'p99': float(p99), 'max': largest_ns / 1e3}
+    largest_ns = np.max(values_ns) if largest_ns is None else largest_ns
+    return {'p50': float(p50), 'p99': float(p99), 'max': float(largest_ns) / 1e3}
 
 
 class LoopStats:
@@ -196,6 +198,6 @@ class LoopStats:
             'misses': self.misses,
             'miss_fraction': self.misses / self.periods if self.periods else None,
             'window': window,
-            'wake_lateness_us': _percentiles_us(self._lateness_ns[:window], self.max_lateness_ns),
-            'write_latency_us': _percentiles_us(self._latency_ns[:window], self.max_latency_ns),
+            'wake_lateness_us': percentiles_us(self._lateness_ns[:window], self.max_lateness_ns),
+            'write_latency_us': percentiles_us(self._latency_ns[:window], self.max_latency_ns),
         }
