@@ -1,7 +1,8 @@
 """Per-sample cost of the rig loop (printed, never asserted): ``RigLoop.step`` and each of
 its parts, in us per step, beside the machine floor (an empty Python function called in a
-loop of the same count, measured in the same run). Target: a step under 25 us, a quarter
-of the 100 us period at 10 kHz.
+loop of the same count, measured in the same run), and the part of the step a deadline
+measures (``RigLoop.to_write``: read to write). Target: a step under 25 us, a quarter of
+the 100 us period at 10 kHz.
 
 The loop is built from the values the shipped bag logged (as test/shearpiezo_ros/rig/
 test_loop.py builds it); each part is then timed alone on fresh objects, fed the inputs it
@@ -52,6 +53,18 @@ def _timed(call, arguments):
     return time.perf_counter_ns() - start
 
 
+def _to_write_ns(loop, rows):
+    """Time [ns] of a period's way to its write (RigLoop.to_write) over ``rows``, each
+    period finished (after_write) untimed, as the paced loop times its deadline."""
+    clock, total = time.perf_counter_ns, 0
+    for row in rows:
+        start = clock()
+        loop.to_write()
+        total += clock() - start
+        loop.after_write(row)
+    return total
+
+
 def measure(samples, repeat):
     """{part: us per step}, the floor and the whole step, as a dict."""
     bag = open_bag(SHIPPED)
@@ -85,7 +98,9 @@ def measure(samples, repeat):
 
     parts = {  # name: (the call, built afresh; its arguments, one tuple per sample)
         'backend.read': (lambda: SimulationBackend(sim, rate_hz).read, nothing),
-        'backend.write': (lambda: SimulationBackend(sim, rate_hz).write, inputs('applied_v')),
+        # each write settles the one before (the beam's advance): the pair, as a period has
+        'backend.write+settle': (lambda: SimulationBackend(sim, rate_hz).write,
+                                 inputs('applied_v')),
         'acquisition': (lambda: Acquisition(values['sensor_acquisition']).step,
                         inputs('sensor_charge_c')),
         'laser': (lambda: Laser(values['tip_laser']).measure,
@@ -97,6 +112,7 @@ def measure(samples, repeat):
     }
     out = np.zeros((samples, len(rig_loop.COLUMNS)))
     runs = {'step': lambda: _timed(new_loop().step, [(row,) for row in out]),
+            'to_write': lambda: _to_write_ns(new_loop(), out),
             'floor': lambda: _timed(_empty, stamps)}
     for name, (build, arguments) in parts.items():
         runs[name] = lambda build=build, arguments=arguments: _timed(build(), arguments)
@@ -104,6 +120,7 @@ def measure(samples, repeat):
     result = {name: best[name] for name in parts}
     return {'samples': samples, 'repeat': repeat, 'parts_us': result,
             'sum_of_parts_us': sum(result.values()), 'step_us': best['step'],
+            'to_write_us': best['to_write'],
             'floor_us': best['floor'], 'target_us': TARGET_US}
 
 
@@ -120,13 +137,15 @@ def main(argv=None):
         print(json.dumps(result))
         return
     floor = result['floor_us']
-    print(f'{"part":<16s} {"us/step":>8s} {"floors":>7s}')
+    print(f'{"part":<20s} {"us/step":>8s} {"floors":>7s}')
     for name, us in result['parts_us'].items():
-        print(f'{name:<16s} {us:8.2f} {us / floor:7.1f}')
-    print(f'{"sum of parts":<16s} {result["sum_of_parts_us"]:8.2f}')
-    print(f'{"RigLoop.step":<16s} {result["step_us"]:8.2f} {result["step_us"] / floor:7.1f}'
+        print(f'{name:<20s} {us:8.2f} {us / floor:7.1f}')
+    print(f'{"sum of parts":<20s} {result["sum_of_parts_us"]:8.2f}')
+    print(f'{"RigLoop.step":<20s} {result["step_us"]:8.2f} {result["step_us"] / floor:7.1f}'
           f'   (target < {TARGET_US:g} us)')
-    print(f'{"floor (empty call)":<16s} {floor:6.3f}   best of {result["repeat"]}, '
+    print(f'{"  of it to_write":<20s} {result["to_write_us"]:8.2f} '
+          f'{result["to_write_us"] / floor:7.1f}   (read to write: what a deadline measures)')
+    print(f'{"floor (empty call)":<20s} {floor:6.3f}   best of {result["repeat"]}, '
           f'{result["samples"]} samples')
 
 

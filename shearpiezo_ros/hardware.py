@@ -86,6 +86,7 @@ class LoopBackend:
     0 V since; the loop latches the driver's fault on it too. ``output_v`` is the voltage
     the output holds now [V]: the last write, 0 V while expired, after ``close()`` and
     before the first write.
+    ``settle()`` follows each write in the loop's periods (see its docstring).
     The conformance suite (test/shearpiezo_ros/rig/
     test_backend_conformance.py) checks every backend against this.
     """
@@ -102,6 +103,11 @@ class LoopBackend:
 
     def write(self, volts):
         raise NotImplementedError
+
+    def settle(self):
+        """After a period's write, once the loop has timed it: work of the period that is
+        not on the way to the write (a simulation moves its beam here); nothing by
+        default. Every other call must see its effect, whether or not it came."""
 
     def close(self):
         raise NotImplementedError

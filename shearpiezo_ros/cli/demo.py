@@ -14,7 +14,8 @@ import time
 
 from shearpiezo_ros import paths, signals
 from shearpiezo_ros.cli.bag import add_chunk_compression
-from shearpiezo_ros.cli.experiment import MAX_DURATION_S, out_dir
+from shearpiezo_ros.cli.experiment import (MAX_DURATION_S, add_real_time, check_real_time,
+                                           out_dir)
 
 # Each half of a time-response run: a transient of this many time constants
 # 1/(zeta_1 w_1) of the fundamental (e^-5 < 1 % left), then a window as long in which the
@@ -40,6 +41,7 @@ def register(subparsers):
     parser.add_argument('--loop', action='store_true',
                         help='run on the rig loop instead of the composed graph: the same '
                              'samples bit for bit, as fast as the cores go')
+    add_real_time(parser)
     parser.add_argument('--out', help='output directory (default out/demo/)')
     add_chunk_compression(parser)
     parser.set_defaults(func=run, name='demo')
@@ -112,6 +114,7 @@ class Stages:
 
 
 def run(args):
+    check_real_time(args)
     shortest = minimum_duration_s()
     if args.duration < shortest:
         raise ValueError(f'--duration {args.duration:g} s is too short for the response to '
@@ -123,9 +126,10 @@ def run(args):
         print('Reduced model of the calibrated rig (config/beam_calibrated.yaml):')
         for key, value in figures.items():
             print(f'  {key}: {value}')
-        from shearpiezo_ros.experiments import demo
+        from shearpiezo_ros.experiments import demo, drivers
         plan = demo.Plan(amplitude_m_per_s2=args.amplitude, event_s=args.duration / 2,
-                         duration_s=args.duration, hand_gain=args.gain, loop=args.loop)
+                         duration_s=args.duration, hand_gain=args.gain,
+                         loop=drivers.on_loop(args))
         _print_plan(plan)
         started = time.monotonic()
         try:
@@ -141,7 +145,10 @@ def _print_plan(plan):
     from shearpiezo_ros.experiments import demo, frf, tuner
     f_stop = frf.sweep_stop_hz(1000.0, plan.sample_rate_hz)[0]
     bounds = tuner.Constraints()
-    where = ('the rig loop (the lockstep graph\'s samples bit for bit, as fast as the cores '
+    from shearpiezo_ros.experiments.real_time import REAL_TIME
+    where = ('the rig loop in real time (the lockstep graph\'s samples bit for bit, paced to '
+             'the sample rate)' if plan.loop == REAL_TIME else
+             'the rig loop (the lockstep graph\'s samples bit for bit, as fast as the cores '
              'go)' if plan.loop else 'the composed lockstep graph')
     print(f'\nOn {where} at {plan.sample_rate_hz:g} Hz, at zeta1 = '
           f'{demo.ZETAS[0]:g} (the rig) and {demo.ZETAS[1]:g} (the paper\'s lowered damping):')
@@ -161,14 +168,19 @@ def _print_plan(plan):
 def _run(plan, out, chunk_compression):
     """Run the story; print its table and notes; returns the names written in ``out``."""
     with signals.deferred():  # a Ctrl-C now is an interrupt once numpy is in, not a traceback
-        from shearpiezo_ros.experiments import demo, outputs, summary
+        from shearpiezo_ros.experiments import demo, outputs, real_time, summary
     stages = Stages()
     with outputs.staged(out) as staging:
         try:
-            figures, notes, draw = demo.run_demo(plan, stages, lambda label: outputs.BagOut(
-                os.path.join(staging, f'bag_{label}'), chunk_compression))
+            with real_time.tally(plan.sample_rate_hz) as paced:
+                figures, notes, draw = demo.run_demo(
+                    plan, stages, lambda label: outputs.BagOut(
+                        os.path.join(staging, f'bag_{label}'), chunk_compression))
         finally:
             stages.close()
+        if plan.loop == real_time.REAL_TIME:
+            figures['real_time'] = paced.figures()
+            notes.append(paced.note())
         result = summary.make('demo', dataclasses.asdict(plan), figures, notes)
         pngs = [os.path.basename(p) for p in draw(staging)]
         bags = [n for n in os.listdir(staging) if n.startswith('bag_')]

@@ -69,6 +69,7 @@ def register(subparsers):
         p.add_argument('--loop', action='store_true',
                        help='run on the rig loop instead of the graph: the same samples bit '
                             'for bit, as fast as the cores go (simulation)')
+        add_real_time(p)
         p.add_argument('--json', action='store_true', help='print the summary as JSON')
         p.add_argument('--out', help=f'output directory (default out/{name}/)')
         add_chunk_compression(p)
@@ -109,8 +110,22 @@ def register(subparsers):
         p.set_defaults(func=run, name=name)
 
 
+def add_real_time(parser):
+    parser.add_argument('--real-time', action='store_true',
+                        help='with --loop: pace the loop to the sample rate, as on the rig '
+                             '(the same samples; each run takes its simulated time, and the '
+                             'deadline misses are in the summary and its notes)')
+
+
+def check_real_time(args):
+    """ValueError unless --real-time comes with --loop (the graph runs in lockstep)."""
+    if args.real_time and not args.loop:
+        raise ValueError('--real-time paces the rig loop: give --loop too')
+
+
 def _validate(args):
     """Parse the numeric options in place; ValueError names the option."""
+    check_real_time(args)
     args.zeta1 = None if args.zeta1 is None else _zeta(args.zeta1)
     args.sample_rate = _number(args.sample_rate, '--sample-rate', MIN_SAMPLE_RATE_HZ,
                                MAX_SAMPLE_RATE_HZ)
@@ -206,15 +221,19 @@ def run(args):
 
 def _run(args, out):
     with signals.deferred():  # a Ctrl-C now is an interrupt once numpy is in, not a traceback
-        from shearpiezo_ros.experiments import drivers, outputs, summary
+        from shearpiezo_ros.experiments import drivers, outputs, real_time, summary
     bar = ProgressBar(args.name)  # on stderr
     settings = summary.settings(args.name, options(args))
     with outputs.staged(out) as staging:
         args.out = staging  # everything gathers here, moved into out once it is all done
         try:
-            figures, notes, draw = drivers.DRIVERS[args.name](args, bar)
+            with real_time.tally(args.sample_rate) as paced:
+                figures, notes, draw = drivers.DRIVERS[args.name](args, bar)
         finally:
             bar.close()
+        if args.real_time:
+            figures['real_time'] = paced.figures()
+            notes.append(paced.note())
         result = summary.make(args.name, settings, figures, notes)
         bags = sorted(os.listdir(staging))
         pngs = draw(staging)

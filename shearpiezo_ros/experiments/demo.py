@@ -37,6 +37,8 @@ class Plan:
         PPF switch-on / sine stop time and run length [s] (the paper's 6 s of 12 s).
     hand_gain : float
         g of the hand setting (zeta_f = 0.3, f_f = f1; the paper's g = 0.3).
+    loop : bool or str
+        Where the runs go: ``drivers.on_loop``'s values (False: the composed graph).
     """
 
     sample_rate_hz: float = 2000.0
@@ -47,7 +49,7 @@ class Plan:
     event_s: float = 6.0
     duration_s: float = 12.0
     hand_gain: float = identify.PAPER_GAIN
-    loop: bool = False
+    loop: object = False  # drivers.on_loop's values
 
 
 def _identify(plan, zeta, progress, bag):

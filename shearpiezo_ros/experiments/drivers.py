@@ -11,7 +11,8 @@ import os
 import numpy as np
 
 from shearpiezo_ros.experiments import (closed_loop, frf, identify, model_only, outputs,
-                                        plots, summary, time_response, tuner, voltage_bound)
+                                        plots, real_time, summary, time_response, tuner,
+                                        voltage_bound)
 from shearpiezo_ros.experiments.frf import PlantFrf
 
 SLEW_RATE_V_PER_S = 1e5          # the driver's default slew limit (config/sim_rig.yaml)
@@ -26,6 +27,12 @@ BASE_COMMAND_SHARE = 0.8
 def _graph():
     from shearpiezo_ros.experiments import graph
     return graph
+
+
+def on_loop(opts):
+    """``Run.on_loop`` of the command-line options: the graph (False), the loop as fast as
+    it goes (True) or paced to the sample rate (``--real-time``)."""
+    return real_time.REAL_TIME if opts.real_time else opts.loop
 
 
 def _topics():
@@ -125,7 +132,7 @@ def run_identify(opts, report):
     plant, est, f_stop, note, wall = identify_run(opts.sample_rate, opts.zeta1,
                                                   opts.amplitude, opts.period, opts.periods,
                                                   Progress(report, 1).run(),
-                                                  bag_path(opts, 'identify'), opts.loop)
+                                                  bag_path(opts, 'identify'), on_loop(opts))
     notes += [note] if note else []
     measured = _ident_figures(identify.figures(plant.frequencies_hz, plant.h12, plant.h22,
                                                corner))
@@ -221,7 +228,7 @@ def run_gains(opts, report):
                                             amplitude, opts.period, INJECTION_V,
                                             progress.run(),
                                             bag=bag_path(opts, f'zeta{zeta:g}_g{g:g}'),
-                                            on_loop=opts.loop)
+                                            on_loop=on_loop(opts))
                 walls.append(curves[g][3])
             steps = abs(closed_loop.band_peak(plants[zeta].frequencies_hz, plants[zeta].h22,
                                               f1)[0]) * INJECTION_V / ADC_STEP_V
@@ -322,7 +329,7 @@ def run_time_response(opts, report):
         params = identify.paper_setting(pred['f1_hz'], model.h0_v_per_v, opts.gain)
         runs = time_response_runs(opts.sample_rate, zeta, params, opts.amplitude,
                                   opts.switch_at, opts.duration, Progress(report, 3),
-                                  lambda kind: bag_path(opts, kind), opts.loop)
+                                  lambda kind: bag_path(opts, kind), on_loop(opts))
         figures['measured'] = time_response.figures(*runs, opts.switch_at, opts.duration,
                                                     VOLTAGE_LIMIT_V)
         figures['wall_s'] = float(sum(r['wall_s'] for r in runs))
@@ -381,7 +388,7 @@ def run_tune(opts, report):
     else:
         plant, _, _, note, wall = identify_run(opts.sample_rate, zeta, opts.amplitude,
                                                opts.period, opts.periods, progress.run(),
-                                               bag_path(opts, 'identify'), opts.loop)
+                                               bag_path(opts, 'identify'), on_loop(opts))
         walls.append(wall)
         notes += [note] if note else []
         ident = identify.figures(plant.frequencies_hz, plant.h12, plant.h22, corner)
@@ -401,7 +408,7 @@ def run_tune(opts, report):
         open_tip, _, _, wall = closed_loop_run(opts.sample_rate, zeta, {}, amplitude,
                                                opts.period, 0.0, progress.run(),
                                                bag=bag_path(opts, 'open_loop'),
-                                               on_loop=opts.loop)
+                                               on_loop=on_loop(opts))
         walls.append(wall)
         f = open_tip.frequencies_hz
         for key, params in (('tuned', tuned), ('paper', paper)):
@@ -409,7 +416,7 @@ def run_tune(opts, report):
             tip, _, peak_v, wall = closed_loop_run(
                 opts.sample_rate, zeta, {}, amplitude, opts.period, 0.0, progress.run(),
                 before_start=_apply_and_read_back(params, readback),
-                bag=bag_path(opts, key), on_loop=opts.loop)
+                bag=bag_path(opts, key), on_loop=on_loop(opts))
             walls.append(wall)
             figures[key]['measured'] = {
                 'peak_reduction_db': closed_loop.peak_reduction_db(f, open_tip.response,

@@ -68,9 +68,10 @@ class Run:
         Where the run's bag goes and how it is compressed; it is written beside its place
         and moved there only once the run completed. None: the bag is scratch (not
         compressed), deleted once read back.
-    on_loop : bool
-        Run on the rig loop (:mod:`.loop_runner`, the same samples bit for bit, as fast
-        as the cores go) instead of the graph.
+    on_loop : bool or REAL_TIME
+        True: run on the rig loop (:mod:`.loop_runner`, the same samples bit for bit) as
+        fast as the cores go instead of the graph; :data:`.real_time.REAL_TIME`: on the loop paced to
+        the sample rate.
     before_start : callable or None
         ``before_start(node)``, called in a thread once the graph is up and before the
         first sample (the loop starts only after it returns); ``node`` is an rclpy node
@@ -86,7 +87,7 @@ class Run:
     switches: tuple = ()
     before_start: object = None
     bag: object = None
-    on_loop: bool = False
+    on_loop: object = False
 
 
 class ExcitationNode(Node):

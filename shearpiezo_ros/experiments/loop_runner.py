@@ -1,12 +1,14 @@
 """Running an experiment on the rig loop instead of the graph: the same :class:`Run`, the
-same nodes' values, the cores stepped in this process as fast as they go.
+same nodes' values, the cores stepped in this process as fast as they go, or paced to the
+sample rate (``on_loop`` :data:`.real_time.REAL_TIME`: the rig's
+timing, its deadline misses counted into :mod:`.real_time`'s tallies).
 
 The rig nodes are built as :func:`shearpiezo_ros.experiments.graph.run` builds them (the
 params file, the run's overrides); a ``before_start`` hook talks to them through their ROS
 services while they spin, as in the graph. Their values then build a
-:class:`shearpiezo_ros.rig.loop.RigLoop` with the simulation backend, unpaced: the
-excitation is added to the command of each sample as the graph's excitation node adds it,
-and ``switches`` act from the first sample at or after their time, as the graph's switcher
+:class:`shearpiezo_ros.rig.loop.RigLoop` with the simulation backend: the excitation is
+added to the command of each sample as the graph's excitation node adds it, and
+``switches`` act from the first sample at or after their time, as the graph's switcher
 sets them. The loop computes the lockstep graph's samples bit for bit, so an experiment
 gives the same figures either way, in a fraction of the time.
 """
@@ -22,7 +24,9 @@ import rclpy
 from shearpiezo_ros import paths, topics
 from shearpiezo_ros.bag.store import parameter_event
 from shearpiezo_ros.nodes import common, graph_nodes
+from shearpiezo_ros.experiments import real_time
 from shearpiezo_ros.rig import loop as rig_loop
+from shearpiezo_ros.rig.pacing import Pacer
 from shearpiezo_ros.rig.recording import SCALAR_COLUMNS, write_loop_bag
 from sim_node.loop_backend import SimulationBackend
 
@@ -35,10 +39,12 @@ def run(spec, progress=None):
     what :func:`shearpiezo_ros.experiments.graph.run` returns."""
     values, sim_values, clock_decimation = node_values(spec)
     rate = float(spec.sample_rate_hz)
-    loop = rig_loop.RigLoop(SimulationBackend(sim_values, rate, paced=False), values,
+    paced = spec.on_loop == real_time.REAL_TIME
+    loop = rig_loop.RigLoop(SimulationBackend(sim_values, rate, paced=paced), values,
                             excitation_v=spec.excitation_v if spec.excitation_v is not None
                             else ())
     samples = int(math.floor(spec.duration_s * rate))
+    loop.prepare(samples)
     rows = np.zeros((samples, len(rig_loop.COLUMNS)))
     switches = sorted(spec.switches, key=lambda s: s[0])
     ppf = dict(values['ppf_controller'])
@@ -56,7 +62,12 @@ def run(spec, progress=None):
             reported[0] = time.monotonic()
             progress(k / samples)
     started = time.monotonic()
-    rig_loop.run(loop, samples, rows=rows, watch=before_period)
+    if paced:
+        with rig_loop.collector_off():
+            rig_loop.run(loop, samples, Pacer(rate), rows, before_period)
+        real_time.add(samples, rig_loop.misses(rows, loop.period_ns), loop.backend.daq.trips)
+    else:
+        rig_loop.run(loop, samples, rows=rows, watch=before_period)
     wall_s = time.monotonic() - started
     before = values['ppf_controller']
     for k, _, after in loop.changes:  # each event lists what changed since the one before

@@ -72,6 +72,12 @@ KEYS = {
     'command_v_per_m_per_s2_peak': 'largest |V_a/z1\'\'| around f1 [V per m/s^2]',
     'sample_rate_hz': 'the graph\'s sample rate [Hz]',
     'wall_s': 'wall-clock time of the graph runs [s]',
+    'real_time': 'the loop paced to the sample rate, all runs (these keys; --real-time)',
+    'samples': 'periods run in real time',
+    'deadline_misses': 'periods whose write came after their deadline',
+    'miss_fraction': 'deadline_misses / samples [-]',
+    'watchdog_trips': 'times the DAQ\'s watchdog cut the output (a stall outlasted its '
+                      'hold)',
 }
 
 
@@ -92,7 +98,9 @@ SETTINGS = {
     'identify_amplitude_v': 'identification chirp amplitude [V]',
     'event_s': 'PPF switch-on and sine stop time [s]',
     'hand_gain': 'PPF gain g of the hand setting [-]',
-    'loop': 'run on the rig loop (the graph\'s samples bit for bit) instead of the graph',
+    'loop': 'run on the rig loop (the graph\'s samples bit for bit) instead of the graph '
+            '(the demo: \'real time\' where it was paced)',
+    'real_time': 'the loop paced to the sample rate (--real-time)',
 }
 # Command-line option (argparse dest) -> setting, where the option's name has no unit.
 _OPTION_SETTINGS = {'sample_rate': 'sample_rate_hz', 'period': 'period_s',

@@ -9,6 +9,8 @@ row of a preallocated array (:data:`COLUMNS`); parameter changes and service cal
 through an inbox that is polled once per period and act from the next sample.
 """
 import collections
+import contextlib
+import gc
 import time
 
 import numpy as np
@@ -78,6 +80,8 @@ class RigLoop:
             float(u) for u in np.asarray(excitation_v, float)]
         self._applied_v = 0.0
         self._backend_fault = ''  #: the backend's reason in force ('' while it is healthy)
+        # The period to_write began, for after_write.
+        self._reading = self._stamp = self._sensor_v = self._clipped = self._command_v = None
 
     def _answer(self, applied_v, _stamp_ns):
         self._applied_v = applied_v
@@ -135,14 +139,20 @@ class RigLoop:
     def step(self, row):
         """Run one period; fills ``row`` (a float64 array of len(COLUMNS)) but the timing
         columns, and returns the applied voltage [V] written."""
+        applied_v = self.to_write()
+        self.after_write(row)
+        return applied_v
+
+    def to_write(self):
+        """A period's way from the backend's read to its write, and nothing else: what a
+        deadline is measured on. Returns the applied voltage [V] written."""
         if self.inbox:
             self._take_handoffs()
         backend = self.backend
-        reading = backend.read()
+        reading = self._reading = backend.read()
         self._watch_backend()  # before the tick: a fault acts in the period it is seen
-        stamp = reading.k * self.period_ns
-        sensor_v, clipped = self.acquisition.step(reading.sensor_charge_c)
-        laser_m, in_range = self.laser.measure(stamp, reading.tip_displacement_m)
+        stamp = self._stamp = reading.k * self.period_ns
+        sensor_v, self._clipped = self.acquisition.step(reading.sensor_charge_c)
         command_v = self.ppf.step(sensor_v)
         if self._excitation is not None:
             k, u = reading.k, self._excitation
@@ -152,11 +162,19 @@ class RigLoop:
         ticker.on_command(stamp, command_v)
         applied_v = self._applied_v
         backend.write(applied_v)
-        row[:10] = (stamp, reading.base_acceleration_m_per_s2, reading.tip_displacement_m,
-                    reading.sensor_charge_c, sensor_v, clipped, laser_m, not in_range,
-                    command_v, applied_v)
-        self.k += 1
+        self._sensor_v, self._command_v = sensor_v, command_v
         return applied_v
+
+    def after_write(self, row):
+        """The rest of the period :meth:`to_write` began: the laser's reading (nothing in
+        the loop waits for it), the backend's :meth:`~LoopBackend.settle`, the row."""
+        reading = self._reading
+        laser_m, in_range = self.laser.measure(self._stamp, reading.tip_displacement_m)
+        self.backend.settle()
+        row[:10] = (self._stamp, reading.base_acceleration_m_per_s2,
+                    reading.tip_displacement_m, reading.sensor_charge_c, self._sensor_v,
+                    self._clipped, laser_m, not in_range, self._command_v, self._applied_v)
+        self.k += 1
 
 
 def run(loop, samples, pacer=None, rows=None, watch=None):
@@ -167,7 +185,10 @@ def run(loop, samples, pacer=None, rows=None, watch=None):
     -------
     numpy.ndarray
         ``rows``, or a new (samples, len(COLUMNS)) float64 array, one row per period, with
-        each period's wake-up lateness and sample-to-write latency [ns] (0 unpaced).
+        each period's wake-up lateness and sample-to-write latency [ns] (0 unpaced): the
+        time from waking to the backend's write, so a period's work after its write (the
+        laser, a simulated beam's advance) is in it only when it makes the next period
+        wake late.
     """
     rows = np.zeros((samples, len(COLUMNS))) if rows is None else rows
     late, written = COLUMN['wake_late_ns'], COLUMN['write_latency_ns']
@@ -183,9 +204,25 @@ def run(loop, samples, pacer=None, rows=None, watch=None):
             continue
         row[late] = pacer.wait()
         woke = clock()
-        loop.step(row)
+        loop.to_write()
         row[written] = clock() - woke
+        loop.after_write(row)
     return rows
+
+
+@contextlib.contextmanager
+def collector_off():
+    """The garbage collector frozen and off for a real-time run: a period makes no
+    reference cycles, so the collector has nothing to find, and its sweeps of what exists
+    would stall a period now and then."""
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.enable()
+        gc.unfreeze()
 
 
 def ramp_to_zero(loop, max_periods=1_000_000):

@@ -9,7 +9,6 @@ only one. The ROS side's heartbeat is checked every period; silent for ``ros_tim
 (killed, stopped, hung), it latches the driver's fault, which ramps to 0 V at the slew
 limit while the loop goes on stepping the rig.
 """
-import gc
 import signal
 import sys
 import time
@@ -131,19 +130,13 @@ def run(shared, config):
     shared.rows.fill(0.0)  # its pages in memory now, not one fault every 42 periods
     loop.prepare(shared.samples + RAMP_MARGIN)
     shared.from_loop.put(('started', granted.as_dict()))
-    # A period makes no reference cycles: the collector has nothing to find, and its sweeps
-    # of what exists now would stall a period now and then.
-    gc.collect()
-    gc.freeze()
-    gc.disable()
     started, cpu = time.monotonic(), time.process_time()
     try:
-        rig_loop.run(loop, shared.samples, Pacer(rate_hz) if config['pace'] else None,
-                     shared.rows, watch)
+        with rig_loop.collector_off():
+            rig_loop.run(loop, shared.samples, Pacer(rate_hz) if config['pace'] else None,
+                         shared.rows, watch)
     except EndRun:
         pass
-    finally:
-        gc.enable()
     wall_s, cpu_s = time.monotonic() - started, time.process_time() - cpu
     shared.words[SAMPLES_DONE] = loop.k
     ramp = rig_loop.ramp_to_zero(loop)

@@ -8,7 +8,7 @@ import sys
 import pytest
 
 BENCH = pathlib.Path(__file__).resolve().parents[2] / 'bench' / 'bench_loop_step.py'
-PARTS = {'backend.read', 'backend.write', 'acquisition', 'laser', 'ppf', 'ticker+safety'}
+PARTS = {'backend.read', 'backend.write+settle', 'acquisition', 'laser', 'ppf', 'ticker+safety'}
 
 
 def bench(*args):
@@ -22,7 +22,7 @@ def test_the_loop_bench_reports_each_part_the_step_and_the_floor_as_json():
     result = json.loads(run.stdout)
     assert set(result['parts_us']) == PARTS
     assert all(us > 0 for us in result['parts_us'].values())
-    assert result['step_us'] > 0 and result['floor_us'] > 0
+    assert result['step_us'] > 0 and result['floor_us'] > 0 and result['to_write_us'] > 0
     assert result['sum_of_parts_us'] == pytest.approx(sum(result['parts_us'].values()))
 
 

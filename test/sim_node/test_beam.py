@@ -125,3 +125,19 @@ def test_output_then_advance_is_step_bit_for_bit(inputs):
         else:
             sampled.advance_array(np.array(u))
         assert sampled.state.tobytes() == stepped.state.tobytes()
+
+
+@settings(max_examples=50, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.sampled_from([2, 4, 10, 16]),
+       inputs=st.lists(st.tuples(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3)),
+                       min_size=1, max_size=20))
+def test_each_sample_is_numpys_matmul_of_the_discrete_model_bit_for_bit(seed, n, inputs):
+    # The per-sample path calls ndarray.dot for its speed: the bits must stay np.matmul's,
+    # those the shipped bags were recorded with.
+    beam = ReducedBeam(*random_stable_system(seed, n), RATE_HZ)
+    x = np.zeros(n)
+    for u in map(np.array, inputs):
+        y = np.add(np.matmul(beam.C, x), np.matmul(beam.D, u))
+        assert beam.step(u).tobytes() == y.tobytes()
+        x = np.add(np.matmul(beam.Ad, x), np.matmul(beam.Bd, u))
+        assert beam.state.tobytes() == x.tobytes()

@@ -194,7 +194,35 @@ def test_an_experiment_on_the_loop_gives_the_graphs_figures(results, case):
     assert bag_names(loop_out) == bag_names(graph_out) and bag_names(loop_out)
 
 
+def test_an_experiment_on_the_loop_in_real_time_takes_its_time_and_says_its_misses(results):
+    """Paced to the sample rate, the same samples (so the same figures) unless a stall
+    outlasted the DAQ's hold, which the note says; the misses are in figures and notes."""
+    _, _, as_fast = results('time-response', '--loop')
+    _, out, paced = results('time-response', '--loop', '--real-time')
+    samples = 3 * 4 * 2000  # three runs of --duration 4 s at 2 kHz
+    assert paced['settings']['real_time'] is True and paced['settings']['loop'] is True
+    counts = paced['real_time']
+    assert counts['samples'] == samples and 0 <= counts['deadline_misses'] <= samples
+    assert counts['miss_fraction'] == counts['deadline_misses'] / samples
+    assert paced['wall_s'] >= 3 * 4.0  # each run took its simulated time
+    *notes, real_time_note = paced['notes']
+    assert f'{counts["deadline_misses"]} of {samples} deadlines missed' in real_time_note
+    assert real_time_note.startswith('NOT REAL TIME' if counts['miss_fraction'] > 0.01
+                                     else 'real time at 2000 Hz')
+    if counts['watchdog_trips']:
+        assert "the DAQ's watchdog cut the output" in real_time_note
+    else:
+        unpaced = {k: v for k, v in paced.items() if k != 'real_time'}
+        unpaced['notes'] = notes
+        unpaced['settings'] = {k: v for k, v in paced['settings'].items() if k != 'real_time'}
+        assert without_run_facts(unpaced) == without_run_facts(
+            {**as_fast, 'settings': {k: v for k, v in as_fast['settings'].items()
+                                     if k != 'real_time'}})
+    assert bag_names(out) == sorted(f'bag_{n}' for n in ('settle_off', 'settle_on', 'switch'))
+
+
 @pytest.mark.parametrize('args, field', [
+    (['time-response', '--real-time'], '--real-time'),
     (['time-response', '--gain', '1.5'], '--gain'),
     (['gains', '--gains', '0.1,1.2'], '--gains'),
     (['identify', '--zeta1', '-1'], '--zeta1'),

@@ -95,5 +95,8 @@ class FaultInjecting(LoopBackend):
     def write(self, volts):
         self.backend.write(volts)
 
+    def settle(self):
+        self.backend.settle()
+
     def close(self):
         self.backend.close()
