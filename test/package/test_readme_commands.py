@@ -157,6 +157,9 @@ COMMANDS = {
     'shearpiezo experiment identify --loop --sample-rate 10000': Run(
         'shearpiezo experiment identify --loop --sample-rate 1e6',
         files=('out/identify/summary.json',)),
+    'shearpiezo experiment identify --loop --real-time --sample-rate 10000': Run(
+        'shearpiezo experiment identify --real-time --sample-rate 10000',
+        files=('out/identify/summary.json',), shorter='--period 1'),
     'shearpiezo experiment time-response --gain 0.3 --zeta1 0.11 --amplitude 1 --loop': Run(
         'shearpiezo experiment time-response --gain 1.5 --loop',
         files=('out/time-response/summary.json',), shorter='--switch-at 2 --duration 4'),

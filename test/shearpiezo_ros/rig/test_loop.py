@@ -6,7 +6,8 @@ given the same change at the same sample, must compute every recorded sample bit
 """
 import numpy as np
 import pytest
-from shipped_loop import SHIPPED, logged_values, run_as_logged
+from shipped_loop import (SHIPPED, FaultInjecting, logged_values, run_as_logged, shipped_values,
+                          simulation_backend)
 
 from shearpiezo_ros.bag.reader import open_bag
 from shearpiezo_ros.rig import loop as rig_loop
@@ -82,3 +83,60 @@ def test_misses_are_counted_as_rows_come_in_and_judged_past_one_percent():
     again = rig_loop.MissCount(500_000)
     again.update(rows, 1000)
     assert again.misses == 108 and again.too_many
+
+
+class SteppedClock:
+    """monotonic_ns of a test: the backend's calls move it."""
+
+    def __init__(self):
+        self.now_ns = 0
+
+    def monotonic_ns(self):
+        return self.now_ns
+
+
+class TimedBackend(FaultInjecting):
+    """The simulation backend, each call taking a known time on ``clock``."""
+
+    COST_NS = {'read': 100, 'write': 1_000, 'settle': 1_000_000}
+
+    def __init__(self, backend, clock):
+        super().__init__(backend)
+        self.clock = clock
+
+    def read(self):
+        self.clock.now_ns += self.COST_NS['read']
+        return super().read()
+
+    def write(self, volts):
+        self.clock.now_ns += self.COST_NS['write']
+        super().write(volts)
+
+    def settle(self):
+        self.clock.now_ns += self.COST_NS['settle']
+        super().settle()
+
+
+class PunctualPacer:
+    def start(self):
+        pass
+
+    def wait(self):
+        return 0
+
+
+def test_a_periods_deadline_is_timed_to_its_write_and_the_work_after_it_is_not_in_it(
+        monkeypatch):
+    """The write reaches the DAQ before the period's laser reading and the simulated beam's
+    advance (settle): only the way to the write counts against the deadline."""
+    clock = SteppedClock()
+    monkeypatch.setattr(rig_loop, 'time', clock)
+    values = shipped_values()
+    loop = rig_loop.RigLoop(TimedBackend(simulation_backend(values['sim_node']), clock),
+                            {name: values[name] for name in rig_loop.RIG_NODES})
+    rows = rig_loop.run(loop, 50, PunctualPacer())
+    cost = TimedBackend.COST_NS
+    assert rows[:, rig_loop.COLUMN['write_latency_ns']].tolist() == \
+        [cost['read'] + cost['write']] * 50
+    assert clock.now_ns == 50 * sum(cost.values())  # every period settled once
+    assert loop.k == 50 and loop.backend.read().k == 50
