@@ -70,8 +70,8 @@ class Run:
         compressed), deleted once read back.
     on_loop : bool or REAL_TIME
         True: run on the rig loop (:mod:`.loop_runner`, the same samples bit for bit) as
-        fast as the cores go instead of the graph; :data:`.real_time.REAL_TIME`: on the loop paced to
-        the sample rate.
+        fast as the cores go instead of the graph; :data:`.real_time.REAL_TIME`: on the
+        loop paced to the sample rate.
     before_start : callable or None
         ``before_start(node)``, called in a thread once the graph is up and before the
         first sample (the loop starts only after it returns); ``node`` is an rclpy node

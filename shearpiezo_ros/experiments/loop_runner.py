@@ -1,7 +1,7 @@
 """Running an experiment on the rig loop instead of the graph: the same :class:`Run`, the
 same nodes' values, the cores stepped in this process as fast as they go, or paced to the
-sample rate (``on_loop`` :data:`.real_time.REAL_TIME`: the rig's
-timing, its deadline misses counted into :mod:`.real_time`'s tallies).
+sample rate (``on_loop`` :data:`.real_time.REAL_TIME`: the rig's timing, its deadline
+misses counted into :mod:`.real_time`'s tallies).
 
 The rig nodes are built as :func:`shearpiezo_ros.experiments.graph.run` builds them (the
 params file, the run's overrides); a ``before_start`` hook talks to them through their ROS
@@ -23,8 +23,8 @@ import rclpy
 
 from shearpiezo_ros import paths, topics
 from shearpiezo_ros.bag.store import parameter_event
-from shearpiezo_ros.nodes import common, graph_nodes
 from shearpiezo_ros.experiments import real_time
+from shearpiezo_ros.nodes import common, graph_nodes
 from shearpiezo_ros.rig import loop as rig_loop
 from shearpiezo_ros.rig.pacing import Pacer
 from shearpiezo_ros.rig.recording import SCALAR_COLUMNS, write_loop_bag
