@@ -107,6 +107,10 @@ def run_loop(args):
         print(f'{args.prog}: NOT REAL TIME: {result["deadline_misses"]} of '
               f'{result["samples"]} deadlines missed ({100 * result["miss_fraction"]:.2f} %, '
               f'more than {100 * MAX_MISS_FRACTION:g} %)', file=sys.stderr)
+    if result['driver_faults'] and result['ended'] != 'ROS side lost':
+        print(f'{args.prog}: the driver latched {result["driver_faults"]} fault(s) during '
+              f'the run and ramped to 0 V (the last: {result["last_fault"]})',
+              file=sys.stderr)
     if result['ended'] == 'ROS side lost':
         print(f'{args.prog}: the ROS side was silent for {args.ros_timeout:g} s: the loop '
               'ramped to 0 V and ended the run', file=sys.stderr)

@@ -286,7 +286,8 @@ def _spin_until_done(executor, link, process, shared, stops):
 def summary(rows, link, rate_hz, paced, record, counts, samples, stops):
     """The run's figures (what ``shearpiezo rig loop --json`` prints)."""
     done = link.done or {'wall_s': math.nan, 'cpu_s': math.nan, 'ramp_to_zero_periods': None,
-                         'driver_state': None, 'ros_lost': None}
+                         'driver_state': None, 'driver_faults': None, 'last_fault': None,
+                         'ros_lost': None}
     period_ns = round(1e9 / rate_hz)
     late = rows[:, rig_loop.COLUMN['wake_late_ns']]
     written = late + rows[:, rig_loop.COLUMN['write_latency_ns']]
@@ -300,7 +301,8 @@ def summary(rows, link, rate_hz, paced, record, counts, samples, stops):
         'wall_s': done['wall_s'], 'samples_per_s': len(rows) / max(done['wall_s'], 1e-9),
         'loop_cpu_fraction': done['cpu_s'] / max(done['wall_s'], 1e-9),
         'ramp_to_zero_periods': done['ramp_to_zero_periods'],
-        'driver_state': done['driver_state'], 'ros_side_lost': done['ros_lost'],
+        'driver_state': done['driver_state'], 'driver_faults': done['driver_faults'],
+        'last_fault': done['last_fault'], 'ros_side_lost': done['ros_lost'],
         'parameter_changes': [{'sample': k, 'node': node} for k, node in link.changes],
         'service_calls': [{'sample': k, 'service': service, 'success': success}
                           for k, service, success in link.calls],

@@ -139,10 +139,13 @@ def run(shared, config):
         pass
     wall_s, cpu_s = time.monotonic() - started, time.process_time() - cpu
     shared.words[SAMPLES_DONE] = loop.k
+    run_status = loop.driver.safety.status  # the run's faults, before the closing e-stop
     ramp = rig_loop.ramp_to_zero(loop)
     loop.backend.close()
     return {'wall_s': wall_s, 'cpu_s': cpu_s, 'ramp_to_zero_periods': ramp,
-            'driver_state': loop.driver.safety.state.name, 'ros_lost': watch.ros_lost,
+            'driver_state': loop.driver.safety.state.name,
+            'driver_faults': run_status.faults, 'last_fault': run_status.last_fault_reason,
+            'ros_lost': watch.ros_lost,
             'ros_lost_to_zero_periods': None if watch.ros_lost is None else
             loop.k - ramp - watch.ros_lost}
 

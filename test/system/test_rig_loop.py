@@ -27,6 +27,7 @@ from shearpiezo_ros.bag import CHUNK_COMPRESSIONS, parameters
 from shearpiezo_ros.bag.compression import MCAP_NAME
 from shearpiezo_ros.bag.reader import open_bag
 from shearpiezo_ros.param_client import ParameterClient
+from shearpiezo_ros.rig.loop import DAQ_WATCHDOG_FAULT
 
 BIN = pathlib.Path(sys.executable).parent
 RATE_HZ = 10000.0
@@ -246,7 +247,44 @@ def test_stopping_the_ros_side_ramps_to_0_v_and_the_bag_shows_it(tmp_path, drive
     assert proc.returncode == 3, err
     summary = json.loads(out)
     assert summary['ended'] == 'ROS side lost' and summary['ros_side_lost'] is not None
+    assert summary['driver_faults'] >= 1 and 'the ROS side has not answered' in \
+        summary['last_fault']
     assert_ramps_to_zero(applied(bag), summary['ros_side_lost'])
+
+
+def test_a_loop_stalled_past_the_daqs_hold_faults_to_0_v_and_says_so(tmp_path, driven_config,
+                                                                     probe_node):
+    """The loop's process stopped longer than the DAQ's hold (0.5 s here) but shorter than
+    the ROS side's 2 s for a dead loop: the DAQ's watchdog zeroes the output, the loop finds
+    it expired, latches the driver's fault and stays at 0 V; the run goes on to its end and
+    says the fault in its summary and in one line."""
+    config = yaml.safe_load(driven_config.read_text())
+    config['sim_node']['ros__parameters']['daq_watchdog_periods'] = round(0.5 * RATE_HZ)
+    stalling = tmp_path / 'stalling.yaml'
+    stalling.write_text(yaml.safe_dump(config))
+    bag = tmp_path / 'stalled_loop'
+    proc = start_rig_loop('--config', stalling, '--duration', 8, '--record', bag, '--json')
+    loop_pid = loop_process_of(proc)
+    wait_until_driven(probe_node)
+    os.kill(loop_pid, signal.SIGSTOP)
+    time.sleep(1.0)  # the stall itself: twice the DAQ's hold
+    os.kill(loop_pid, signal.SIGCONT)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    summary = json.loads(out)
+    assert summary['ended'] == 'duration' and summary['driver_faults'] >= 1, summary
+    assert summary['last_fault'] == DAQ_WATCHDOG_FAULT
+    assert f'the driver latched {summary["driver_faults"]} fault(s) during the run' in err
+    volts = applied(bag)
+    assert np.abs(volts).max() > 1.0 and np.all(volts[-int(RATE_HZ):] == 0.0)
+
+
+def test_a_run_without_a_fault_says_none(tmp_path):
+    proc = rig_loop('--duration', 0.2, '--json')
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout)
+    assert summary['driver_faults'] == 0 and summary['last_fault'] == ''
+    assert 'latched' not in proc.stderr
 
 
 def test_killing_the_loop_keeps_the_samples_run_and_says_it(tmp_path, driven_config,
