@@ -21,17 +21,19 @@ import yaml
 from mcap.reader import make_reader
 
 from harness.commands import run_as_typed, user_environment
-from harness.processes import wait_until
+from harness.processes import stat, wait_until
 from shearpiezo_ros import paths, topics
 from shearpiezo_ros.bag import CHUNK_COMPRESSIONS, parameters
 from shearpiezo_ros.bag.compression import MCAP_NAME
 from shearpiezo_ros.bag.reader import open_bag
 from shearpiezo_ros.param_client import ParameterClient
+from shearpiezo_ros.nodes.rig_loop import LOOP_SILENCE_S
 from shearpiezo_ros.rig.loop import DAQ_WATCHDOG_FAULT
 
 BIN = pathlib.Path(sys.executable).parent
 RATE_HZ = 10000.0
 SLEW_V_PER_S = 1e5  # config/sim_rig.yaml
+STALL_HOLD_S = 0.5  # the DAQ's hold of the stalled-loop test
 PER_SAMPLE = ('/daq/sample_clock', '/beam/base_acceleration', '/beam/sensor_charge',
               '/beam/tip_displacement', '/sensor/voltage', '/laser/tip_displacement',
               '/controller/actuator_command', '/actuator/applied_voltage')
@@ -139,11 +141,8 @@ def loop_process_of(proc):
 
 def ended(pid):
     """The process is gone, or a zombie its stopped parent has not reaped."""
-    stat = pathlib.Path(f'/proc/{pid}/stat')
-    try:
-        return stat.read_text().rsplit(')', 1)[1].split()[0] == 'Z'
-    except FileNotFoundError:
-        return True
+    state = stat(pid)
+    return state is None or state[0] == 'Z'
 
 
 @pytest.mark.parametrize('chunk_compression', CHUNK_COMPRESSIONS)
@@ -259,7 +258,7 @@ def test_a_loop_stalled_past_the_daqs_hold_faults_to_0_v_and_says_so(tmp_path, d
     it expired, latches the driver's fault and stays at 0 V; the run goes on to its end and
     says the fault in its summary and in one line."""
     config = yaml.safe_load(driven_config.read_text())
-    config['sim_node']['ros__parameters']['daq_watchdog_periods'] = round(0.5 * RATE_HZ)
+    config['sim_node']['ros__parameters']['daq_watchdog_periods'] = round(STALL_HOLD_S * RATE_HZ)
     stalling = tmp_path / 'stalling.yaml'
     stalling.write_text(yaml.safe_dump(config))
     bag = tmp_path / 'stalled_loop'
@@ -267,8 +266,16 @@ def test_a_loop_stalled_past_the_daqs_hold_faults_to_0_v_and_says_so(tmp_path, d
     loop_pid = loop_process_of(proc)
     wait_until_driven(probe_node)
     os.kill(loop_pid, signal.SIGSTOP)
-    time.sleep(1.0)  # the stall itself: twice the DAQ's hold
+    wait_until(lambda: (stat(loop_pid) or ('',))[0] == 'T', 10, interval=0.005,
+               what='the loop process stopped')
+    stopped = time.monotonic()
+    # The stall is the stimulus: held from the moment the kernel stopped the loop until
+    # twice the DAQ's hold has passed, then checked to be shorter than a dead loop's.
+    wait_until(lambda: time.monotonic() - stopped > 2 * STALL_HOLD_S, 10, interval=0.01,
+               what="twice the DAQ's hold passed")
     os.kill(loop_pid, signal.SIGCONT)
+    stall_s = time.monotonic() - stopped
+    assert stall_s < LOOP_SILENCE_S, f'the test itself stalled {stall_s:.2f} s'
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 0, err
     summary = json.loads(out)
