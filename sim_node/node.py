@@ -328,8 +328,10 @@ class SimNode(RigNode):
 # pauses the run and loses nothing.
 RECORDER_WINDOW = 10
 # A sample the recorder's DDS reader missed (its process stalled) is sent again at the
-# publisher's next heartbeat, which can take seconds: the run waits that long for it.
-RECORDER_PATIENCE_S = 10.0
+# publisher's next heartbeat (Fast DDS: every 3 s): the run waits that long for it, and no
+# longer than the driver's scan watchdog allows (scan_timeout_s, 5 s by default): a run held
+# past it faults the driver, and a dead recorder would leave the rest of the run uncontrolled.
+RECORDER_PATIENCE_S = 4.0
 
 
 def _watch_period_s(lockstep_timeout_s):

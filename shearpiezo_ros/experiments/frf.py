@@ -194,6 +194,11 @@ def chirp(sample_rate_hz, period_s, amplitude_v, f_start_hz=1.0, f_stop_hz=1000.
 def interpolate(estimate_f_hz, response, at_hz):
     """Complex response at ``at_hz`` by linear interpolation of magnitude and phase."""
     f = np.asarray(estimate_f_hz, dtype=float)
+    # Only the grid up to the first point past at_hz: the phase is unwrapped front to back,
+    # so its values there, and the result, are those of the whole grid's (the tuner
+    # interpolates thousands of responses at 15 Hz, near the start of the grid).
+    stop = int(np.searchsorted(f, np.max(at_hz), side='right')) + 1
+    f, response = f[:stop], np.asarray(response)[:stop]
     mag = np.interp(at_hz, f, np.abs(response))
     phase = np.interp(at_hz, f, np.unwrap(np.angle(response)))
     return mag * np.exp(1j * phase)

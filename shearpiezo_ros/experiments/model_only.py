@@ -161,11 +161,15 @@ def time_response_figures(model, gain=PAPER_GAIN, amplitude=1.0, sample_rate_hz=
     params = paper_setting(f1, model.h0_v_per_v, gain)
     out = {'f1_hz': f1, 'zeta1': float(model.damping_ratios[0]), 'gain': float(gain),
            'disturbance_amplitude_m_per_s2': float(amplitude)}
+    # With PPF off throughout (run 2) nothing is ever clamped: one run serves both loops.
+    settle_off = simulate(model, params, sample_rate_hz, _sine(model, amplitude, event_s),
+                          math.inf, duration_s)
     for name, limit in (('predicted', math.inf), ('saturating', limit_v)):
-        runs = [simulate(model, params, sample_rate_hz, _sine(model, amplitude, stop),
-                         enable, duration_s, limit)
-                for stop, enable in ((math.inf, event_s), (event_s, math.inf), (event_s, 0.0))]
-        out[name] = time_response.figures(*runs, event_s, duration_s, limit)
+        switch, settle_on = (simulate(model, params, sample_rate_hz, _sine(model, amplitude, stop),
+                                      enable, duration_s, limit)
+                             for stop, enable in ((math.inf, event_s), (event_s, 0.0)))
+        out[name] = time_response.figures(switch, settle_off, settle_on, event_s, duration_s,
+                                          limit)
     out['linear_limit_m_per_s2'] = time_response.linear_limit_amplitude(
         amplitude, out['predicted']['peak_command_v'], limit_v)
     return out

@@ -28,11 +28,13 @@ def start_recorder(processes, probe, output, *extra):
                60.0, what='the recorder subscribed')
     return recorder
 
-def record_run(processes, probe, output, duration_s, during=None, recorder_args=()):
-    """Recorder first, then the graph with sim_node waiting for it; ``during(procs)`` runs
-    while the graph does. Returns the recorder's exit code."""
-    recorder = start_recorder(processes, probe, output, *recorder_args)
-    procs = start_graph(processes, probe, sim={**SINE, 'duration_s': duration_s},
+def record_run(processes, probe, output, duration_s, during=None, clock=None):
+    """Recorder first, then the graph with sim_node waiting for it (and for the probe's
+    ``clock``, a RunClock, if given); ``during(procs)`` runs while the graph does. Returns
+    the recorder's exit code."""
+    recorder = start_recorder(processes, probe, output)
+    procs = start_graph(processes, probe, sim={**SINE, 'duration_s': duration_s,
+                                               **(clock.waited_for() if clock else {})},
                         rig={'ppf_controller': {'enabled': True, 'gain': 0.3}})
     if during:
         during(procs)
@@ -43,27 +45,41 @@ def record_run(processes, probe, output, duration_s, during=None, recorder_args=
         processes.stop(proc)
     return code, processes.log(recorder)
 
-def wait_for_run_time(probe, t_ns):
-    """Wait until the run's /clock reaches ``t_ns``: into the run, however late it started."""
-    clock = []
-    sub = probe.create_subscription(topics.CLOCK.type, topics.CLOCK.name,
-                                    lambda m: clock.append(topics.time_ns(m.clock)),
-                                    topics.CLOCK.qos)
-    wait_until(lambda: clock and clock[-1] >= t_ns, 120, what=f'{t_ns * 1e-9} s of the run')
-    probe.destroy_subscription(sub)
+class RunClock:
+    """The run's /clock at the probe, subscribed before the graph starts, and sim_node waits
+    for the probe as for the recorder (``waited_for``): a probe that matched sim_node only
+    after a short run had ended waited 120 s for a clock that never came (three test
+    workers on two cores)."""
+
+    def __init__(self, probe):
+        self.probe, self.stamps = probe, []
+        self.sub = probe.create_subscription(
+            topics.CLOCK.type, topics.CLOCK.name,
+            lambda m: self.stamps.append(topics.time_ns(m.clock)), topics.CLOCK.qos)
+
+    def waited_for(self):
+        """sim_node's parameter: the recorder and this probe."""
+        return {'wait_for_subscribers': f"{SINE['wait_for_subscribers']},{self.probe.get_name()}"}
+
+    def wait_for(self, t_ns):
+        """Until the run's /clock reaches ``t_ns``: into the run, however late it started."""
+        wait_until(lambda: self.stamps and self.stamps[-1] >= t_ns, 120,
+                   what=f'{t_ns * 1e-9} s of the run')
+        self.probe.destroy_subscription(self.sub)
 
 
-def change_gain_mid_run(probe):
+def change_gain_mid_run(clock):
     def during(procs):
-        wait_for_run_time(probe, 500_000_000)  # the change goes in 0.5 s into the run
-        set_accepted(probe, 'ppf_controller', 'gain', '0.5')
+        clock.wait_for(500_000_000)  # the change goes in 0.5 s into the run
+        set_accepted(clock.probe, 'ppf_controller', 'gain', '0.5')
     return during
 
 def test_bag_of_a_five_process_run_holds_every_sample_and_replays_bit_identical(
         processes, probe_node, tmp_path):
     bag_path = tmp_path / 'run'
+    clock = RunClock(probe_node)
     code, log = record_run(processes, probe_node, bag_path, 3.0,
-                           during=change_gain_mid_run(probe_node))
+                           during=change_gain_mid_run(clock), clock=clock)
     assert code in (0, -signal.SIGINT), log
     bag = open_bag(bag_path)
     assert bag.damage is None and bag.storage == 'mcap' and bag.version == 9
@@ -78,7 +94,8 @@ def test_bag_of_a_five_process_run_holds_every_sample_and_replays_bit_identical(
     assert [c.values for c in gains] == [{'gain': 0.5}]
     assert 0 < gains[0].stamp_ns < 5999 * 500_000
     initial = parameters.timeline(bag, '/sim_node').at(0)
-    assert initial['lockstep'] is True and initial['wait_for_subscribers'] == 'bag_recorder'
+    assert initial['lockstep'] is True
+    assert initial['wait_for_subscribers'] == clock.waited_for()['wait_for_subscribers']
     replay = assert_replay_matches(bag_path)
     assert len(replay.v_s) == 6000
 
@@ -127,11 +144,12 @@ def test_the_recorder_says_how_many_publishers_each_subscription_is_matched_to(
                                 topics.ACTUATOR_APPLIED.qos)
     wait_until(lambda: matched() == {topics.ACTUATOR_APPLIED.name: 1}, 30,
                what='the probe matched')
-def graph_up(processes, tmp_path, duration_s, *options):
+def graph_up(processes, tmp_path, duration_s, *options, clock=None):
     """`shearpiezo graph up --lockstep` (or ``options``: '--composed', '--realtime') with
-    sim_node waiting for the recorder, as the README shows a recorded run."""
+    sim_node waiting for the recorder (and the probe's ``clock``, if given), as the README
+    shows a recorded run."""
     config = yaml.safe_load(paths.config_path('sim_rig.yaml').read_text())
-    for name, value in SINE.items():
+    for name, value in {**SINE, **(clock.waited_for() if clock else {})}.items():
         if name != 'lockstep':  # into the file's nesting: a dotted key beside it is a repeat
             *groups, key = name.split('.')
             section = config['sim_node']['ros__parameters']
@@ -153,8 +171,10 @@ def test_a_recorder_that_stalls_pauses_the_lockstep_run_and_misses_no_sample(
     (or all of them, at the composed graph's rate); sim_node waits for the recorder's
     acknowledgements instead."""
     recorder = start_recorder(processes, probe_node, tmp_path / 'run')
-    graph = graph_up(processes, tmp_path, 3.0, *(['--composed'] if composed else []))
-    wait_for_run_time(probe_node, 500_000_000)
+    clock = RunClock(probe_node)
+    graph = graph_up(processes, tmp_path, 3.0, *(['--composed'] if composed else []),
+                     clock=clock)
+    clock.wait_for(500_000_000)
     os.kill(recorder.pid, signal.SIGSTOP)
     time.sleep(1.0)  # the stall
     os.kill(recorder.pid, signal.SIGCONT)
@@ -177,7 +197,11 @@ def test_a_recorder_that_dies_mid_run_does_not_stall_the_lockstep_run(
     graph.wait(timeout=120)
     log = processes.log(graph)
     assert graph.returncode == 0 and 'finished: 6000 samples' in log, log
-    assert 'the bag recorder has not acknowledged for 10.0 s: going on without waiting' in log
+    assert 'the bag recorder has not acknowledged for 4.0 s: going on without waiting' in log
+    # the run went on under control: no fault of the driver's scan watchdog until it ended
+    # (a sim_node whose recorder died can take seconds to exit after it, and the driver,
+    # still up, then faults to 0 V as it should)
+    assert 'no scan tick' not in log.split('finished: ')[0], log
 
 
 def test_a_real_time_run_starts_beside_an_acknowledging_recorder(

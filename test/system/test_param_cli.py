@@ -17,8 +17,9 @@ from shearpiezo_ros.param_client import ParameterClient
 
 SHEARPIEZO = os.path.join(os.path.dirname(sys.executable), 'shearpiezo')
 PPF = '/ppf_controller'
-# A low control rate: a loaded machine keeps up in real time, so requests do not queue
-# behind samples.
+# A low control rate in real time (not lockstep, which runs as fast as the loop answers and
+# would keep two cores busy through every discovery wait of the module): a loaded machine
+# keeps up, so requests do not queue behind samples.
 RATE_HZ = 200.0
 
 
@@ -28,7 +29,8 @@ def graph(tmp_path_factory, probe_node):
     group = ProcessGroup(tmp_path_factory.mktemp('param_cli'))
     try:
         rate = {'sample_rate_hz': RATE_HZ}
-        start_graph(group, probe_node, sim=rate, rig={name: rate for name in RIG_NODES})
+        start_graph(group, probe_node, sim={**rate, 'lockstep': False},
+                    rig={name: rate for name in RIG_NODES})
         yield group
     finally:
         group.stop_all()

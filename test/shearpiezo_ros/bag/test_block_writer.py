@@ -1,6 +1,9 @@
 """The block MCAP writer against the message-by-message writer (rosbags), through our reader,
-rosbags' AnyReader and the MCAP project's own reader; its refusals; what a kill leaves."""
+rosbags' AnyReader and the MCAP project's own reader; each chunk compression's bags of both
+writers read back the same through our reader and the MCAP project's; its refusals; what a
+kill leaves."""
 import pathlib
+import shutil
 import subprocess
 import sys
 
@@ -10,6 +13,7 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 from harness.synthetic_bags import CHANGES, LOG_TYPE, PERIOD_NS, simulate, write_bag, write_block_bag
 
@@ -41,13 +45,34 @@ def anyreader_messages(path):
         return [(c.topic, c.msgtype, t, bytes(data)) for c, t, data in reader.messages()]
 
 
-def mcap_messages(path):
-    """Every message through the MCAP project's reader, in log-time order, and its summary."""
+def mcap_messages(path, decode=False):
+    """Every message through the MCAP project's reader, in log-time order; its summary; with
+    ``decode``, every message decoded from the bag's own definitions and the vector.x of
+    each /sensor/voltage message (else None)."""
     with open(next(pathlib.Path(path).glob('*.mcap')), 'rb') as f:
-        reader = make_reader(f)
-        messages = [(channel.topic, schema.name, m.log_time, m.publish_time, m.sequence,
-                     m.data) for schema, channel, m in reader.iter_messages()]
-        return messages, reader.get_summary()
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        rows = reader.iter_decoded_messages() if decode else (
+            (*row, None) for row in reader.iter_messages())
+        messages, voltages = [], []
+        for schema, channel, m, ros_msg in rows:
+            messages.append((channel.topic, schema.name, m.log_time, m.publish_time,
+                             m.sequence, m.data))
+            if decode and channel.topic == SENSOR_VOLTAGE:
+                voltages.append(ros_msg.vector.x)
+        return messages, reader.get_summary(), voltages if decode else None
+
+
+def mcap_summary(path):
+    """The summary of an MCAP bag through the MCAP project's reader (no message read)."""
+    with open(next(pathlib.Path(path).glob('*.mcap')), 'rb') as f:
+        return make_reader(f).get_summary()
+
+
+@pytest.fixture(scope='module')
+def pair_mcap(pair):
+    """{bag of the pair: its :func:`mcap_messages`, decoded}: the MCAP project's reader
+    (the slow part) once for the tests that compare against it."""
+    return {path: mcap_messages(path, decode=True) for path in pair[:2]}
 
 
 def test_a_block_bag_reads_back_equal_through_our_reader(pair):
@@ -71,8 +96,8 @@ def test_a_block_bag_reads_back_equal_through_rosbags_anyreader_in_log_time_orde
     assert times == sorted(times) and len(messages) == 3 * PAIR_SAMPLES + 1 + len(CHANGES)
 
 
-def test_a_block_bag_reads_back_equal_through_the_mcap_projects_reader(pair):
-    (block, block_summary), (each, each_summary) = mcap_messages(pair[0]), mcap_messages(pair[1])
+def test_a_block_bag_reads_back_equal_through_the_mcap_projects_reader(pair, pair_mcap):
+    (block, block_summary, _), (each, each_summary, _) = pair_mcap[pair[0]], pair_mcap[pair[1]]
     assert block == each
     by_topic = {s.topic: s.id for s in block_summary.channels.values()}
     assert by_topic == {s.topic: s.id for s in each_summary.channels.values()}
@@ -87,14 +112,48 @@ def test_a_block_bag_reads_back_equal_through_the_mcap_projects_reader(pair):
         assert chunk.uncompressed_size <= CHUNK_BYTES
 
 
+@pytest.mark.parametrize('writer', ['in blocks', 'message by message'])
+def test_each_chunk_compression_reads_back_the_same_through_our_reader_and_the_mcap_projects(
+        tmp_path, pair, pair_mcap, writer):
+    path = pair[0] if writer == 'in blocks' else pair[1]
+    messages, summary, decoded = pair_mcap[path]
+    chunks = summary.chunk_indexes
+    # three chunks, one of them bounded by chunks on both sides
+    assert len(chunks) >= 3 and {c.compression for c in chunks} == {MCAP_NAME[pair[2]]}
+    expected = {}
+    for topic, _, log_time, _, _, data in messages:
+        expected.setdefault(topic, []).append((log_time, data))
+    v_s = simulate(PAIR_SAMPLES, CHANGES)[0]
+    assert decoded == v_s.tolist()  # every message decoded, from the bag's definitions
+    assert sum(map(len, expected.values())) == 3 * PAIR_SAMPLES + 1 + len(CHANGES)
+    bag = open_bag(path)
+    assert bag.damage is None and bag._index() is not None  # the numpy index path takes it
+    raw = {name: [(t, bytes(data)) for t, data in rows]
+           for name, rows in bag.raw_many(sorted(bag.topics)).items()}  # through rosbags
+    assert raw == expected
+    assert {name: times.tolist() for name, times in bag.log_times().items()} == \
+        {name: [t for t, _ in rows] for name, rows in expected.items()}
+    for name in (SENSOR_VOLTAGE, ACTUATOR_COMMAND):
+        got = bag.scalars(name)
+        unpacked = [cdr.unpack_scalar(data) for _, data in expected[name]]
+        assert got.stamp_ns.tolist() == [stamp for stamp, _, _ in unpacked]
+        assert got.value.tolist() == [x for _, x, _ in unpacked]
+    # What a killed recorder leaves, read chunk by chunk: a copy (the pair is shared).
+    killed = pathlib.Path(shutil.copytree(path, tmp_path / 'killed'))
+    (killed / 'metadata.yaml').unlink()
+    scanned = open_bag(killed)
+    assert scanned.damage.startswith('no metadata.yaml') and scanned._index() is None
+    assert scanned.raw_many(sorted(scanned.topics)) == expected
+    assert scanned.scalars(SENSOR_VOLTAGE).value.tolist() == v_s.tolist()
+
+
 @pytest.mark.parametrize('version', [8, 9])
 def test_schemas_channels_and_metadata_are_what_rosbags_writes(tmp_path, version):
     v_s, commands = simulate(300, {100: {'gain': 0.5}})
     block = write_block_bag(tmp_path / 'b', v_s, commands, {100: {'gain': 0.5}},
                             version=version)
     each = write_bag(tmp_path / 'e', v_s, commands, {100: {'gain': 0.5}}, version=version)
-    _, block_summary = mcap_messages(block)
-    _, each_summary = mcap_messages(each)
+    block_summary, each_summary = mcap_summary(block), mcap_summary(each)
     assert block_summary.schemas == each_summary.schemas  # name, encoding, definition bytes
     assert block_summary.channels == each_summary.channels  # topic, cdr, QoS text bytes
     assert set(records(block / 'b.mcap', mcap_scan.OP_SCHEMA)) == \
@@ -165,8 +224,7 @@ def test_a_large_block_is_split_into_chunks_each_followed_by_its_message_indexes
         stamps = np.arange(messages, dtype=np.int64) * PERIOD_NS
         writer.write_block(clock, stamps, cdr.pack_clocks(stamps))
         writer.write_block(sensor, stamps, cdr.pack_scalars(stamps, 1.0))
-    _, summary = mcap_messages(tmp_path / 'b')
-    chunks = summary.chunk_indexes
+    chunks = mcap_summary(tmp_path / 'b').chunk_indexes
     assert len(chunks) >= messages * (31 + 12 + 31 + 44) // CHUNK_BYTES >= 3
     assert all(CHUNK_BYTES - (31 + 44) < c.uncompressed_size <= CHUNK_BYTES
                for c in chunks[:-1])  # full: closed when the next message did not fit

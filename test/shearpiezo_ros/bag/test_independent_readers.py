@@ -5,12 +5,8 @@ import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.rosbag2 import Reader
-from harness.synthetic_bags import CHANGES, SHIPPED, simulate, write_bag, write_block_bag
+from harness.synthetic_bags import CHANGES, SHIPPED, simulate, write_bag
 
-from shearpiezo_ros import cdr
-from shearpiezo_ros.bag import CHUNK_COMPRESSIONS, SENSOR_VOLTAGE
-from shearpiezo_ros.bag.compression import MCAP_NAME
-from shearpiezo_ros.bag.reader import open_bag
 from shearpiezo_ros.bag.store import TYPESTORE
 
 
@@ -33,48 +29,6 @@ def test_mcap_ros2_decodes_every_message_from_the_definitions_in_the_bag(tmp_pat
                     ros_msg.header.stamp.nanosec
             decoded += 1
     assert decoded == expected
-
-
-WRITERS = {'message by message': write_bag, 'in blocks': write_block_bag}
-
-
-@pytest.mark.parametrize('writer', WRITERS)
-@pytest.mark.parametrize('chunk_compression', CHUNK_COMPRESSIONS)
-def test_each_chunk_compression_reads_back_the_same_through_our_reader_and_the_mcap_projects(
-        tmp_path, writer, chunk_compression):
-    samples = 12000  # ~2.3 MB: three chunks, one of them bounded by chunks on both sides
-    v_s, commands = simulate(samples, CHANGES)
-    path = WRITERS[writer](tmp_path / 'b', v_s, commands, CHANGES,
-                           chunk_compression=chunk_compression)
-    expected, decoded = {}, []
-    with open(path / 'b.mcap', 'rb') as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        chunks = reader.get_summary().chunk_indexes
-        assert len(chunks) >= 3 and {c.compression for c in chunks} == \
-            {MCAP_NAME[chunk_compression]}
-        for _, channel, message, ros_msg in reader.iter_decoded_messages():
-            expected.setdefault(channel.topic, []).append((message.log_time, message.data))
-            if channel.topic == SENSOR_VOLTAGE:
-                decoded.append(ros_msg.vector.x)
-    assert decoded == v_s.tolist()  # every message decoded, from the bag's definitions
-    assert sum(map(len, expected.values())) == 3 * samples + 1 + len(CHANGES)
-    bag = open_bag(path)
-    assert bag.damage is None and bag._index() is not None  # the numpy index path takes it
-    raw = {name: [(t, bytes(data)) for t, data in rows]
-           for name, rows in bag.raw_many(sorted(bag.topics)).items()}  # through rosbags
-    assert raw == expected
-    assert {name: times.tolist() for name, times in bag.log_times().items()} == \
-        {name: [t for t, _ in rows] for name, rows in expected.items()}
-    for name in (SENSOR_VOLTAGE, '/controller/actuator_command'):
-        got = bag.scalars(name)
-        unpacked = [cdr.unpack_scalar(data) for _, data in expected[name]]
-        assert got.stamp_ns.tolist() == [stamp for stamp, _, _ in unpacked]
-        assert got.value.tolist() == [x for _, x, _ in unpacked]
-    (path / 'metadata.yaml').unlink()  # what a killed recorder leaves: read chunk by chunk
-    scanned = open_bag(path)
-    assert scanned.damage.startswith('no metadata.yaml') and scanned._index() is None
-    assert scanned.raw_many(sorted(scanned.topics)) == expected
-    assert scanned.scalars(SENSOR_VOLTAGE).value.tolist() == v_s.tolist()
 
 
 @pytest.mark.parametrize('version', [8, 9])

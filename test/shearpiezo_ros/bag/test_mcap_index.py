@@ -5,7 +5,7 @@ import struct
 import numpy as np
 import pytest
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, StoragePlugin, Writer
-from harness.synthetic_bags import CHANGES, simulate, write_bag
+from harness.synthetic_bags import CHANGES
 
 from shearpiezo_ros import cdr
 from shearpiezo_ros.bag import (ACTUATOR_COMMAND, CHUNK_COMPRESSIONS, SENSOR_VOLTAGE, BagError,
@@ -14,47 +14,39 @@ from shearpiezo_ros.bag.reader import SCALAR_TYPE, open_bag
 from shearpiezo_ros.bag.store import TYPESTORE, BagWriter
 
 
-def rosbags_scalars(path, topic):
-    """(log times, stamps, x, y) of ``topic``, each message decoded by rosbags."""
-    rows = []
+def rosbags_decoded(path, topics):
+    """({topic: log times} of every message, {topic: (log times, stamps, x, y)} of the
+    Vector3Stamped ``topics``), each message decoded by rosbags, in one pass."""
+    times, rows = {}, {topic: [] for topic in topics}
     with Reader(path) as reader:
-        wanted = [c for c in reader.connections if c.topic == topic]
-        for _, t, data in reader.messages(connections=wanted):
-            m = TYPESTORE.deserialize_cdr(data, SCALAR_TYPE)
-            rows.append((t, m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec,
-                         m.vector.x, m.vector.y))
-    return [np.array(c) for c in zip(*rows)]
-
-
-def rosbags_log_times(path):
-    times = {}
-    with Reader(path) as reader:
-        for connection, t, _ in reader.messages():
+        for connection, t, data in reader.messages():
             times.setdefault(connection.topic, []).append(t)
-    return times
+            if connection.topic in rows:
+                m = TYPESTORE.deserialize_cdr(data, SCALAR_TYPE)
+                rows[connection.topic].append(
+                    (t, m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec,
+                     m.vector.x, m.vector.y))
+    return times, {topic: [np.array(c) for c in zip(*r)] for topic, r in rows.items()}
 
 
-def many_chunks(tmp_path, chunk_compression='zstd'):
-    """About 3 MB of records (several chunks), with a gain change mid-run."""
-    v_s, commands = simulate(20000, CHANGES)
-    return write_bag(tmp_path / 'run', v_s, commands, CHANGES,
-                     chunk_compression=chunk_compression)
+# Three 1 MB chunks (~2.3 MB of records, a gain change mid-run): the index gathers and
+# merges a topic across a first, a middle and a last chunk.
+SAMPLES = 12000
 
 
 @pytest.mark.parametrize('chunk_compression', CHUNK_COMPRESSIONS)
-def test_scalars_and_log_times_are_what_rosbags_decodes(tmp_path, chunk_compression):
-    path = many_chunks(tmp_path, chunk_compression)
+def test_scalars_and_log_times_are_what_rosbags_decodes(tmp_path, copied_bag, chunk_compression):
+    path = copied_bag(tmp_path, SAMPLES, CHANGES, chunk_compression)
     index = mcap_index.Index(path / 'run.mcap')
     bag = open_bag(path)
-    for topic in (SENSOR_VOLTAGE, ACTUATOR_COMMAND):
-        log, stamps, x, y = rosbags_scalars(path, topic)
+    expected, decoded = rosbags_decoded(path, (SENSOR_VOLTAGE, ACTUATOR_COMMAND))
+    for topic, (log, stamps, x, y) in decoded.items():
         times, data = index.fixed_size(topic, 44)
         assert np.array_equal(times, log) and data.shape == (len(log), 44)
         s = bag.scalars(topic)
         assert np.array_equal(s.stamp_ns, stamps)
         assert s.value.view(np.int64).tolist() == x.view(np.int64).tolist()  # bit for bit
         assert np.array_equal(s.flag, y)
-    expected = rosbags_log_times(path)
     assert {k: v.tolist() for k, v in bag.log_times().items()} == expected
 
 
@@ -77,13 +69,13 @@ def test_chunks_rosbags_compressed_with_its_own_zstd_are_read_by_the_index(tmp_p
         for k in range(30000):  # several chunks
             writer.write(topic, k, cdr.pack_scalar(k, k * 0.5))
     times, _ = mcap_index.Index(path / 'zstd.mcap').fixed_size(SENSOR_VOLTAGE, 44)
-    log, _, x, _ = rosbags_scalars(path, SENSOR_VOLTAGE)
+    log, _, x, _ = rosbags_decoded(path, [SENSOR_VOLTAGE])[1][SENSOR_VOLTAGE]
     assert np.array_equal(times, log) and len(times) == 30000
     assert open_bag(path).scalars(SENSOR_VOLTAGE).value.tolist() == x.tolist()
 
 
-def test_a_chunk_compression_it_does_not_know_is_left_to_rosbags_and_named(tmp_path):
-    path = many_chunks(tmp_path, 'lz4')
+def test_a_chunk_compression_it_does_not_know_is_left_to_rosbags_and_named(tmp_path, copied_bag):
+    path = copied_bag(tmp_path, SAMPLES, CHANGES, 'lz4')
     mcap = path / 'run.mcap'
     # the compression field of every chunk and chunk index: a string of 3 bytes
     mcap.write_bytes(mcap.read_bytes().replace(b'\x03\x00\x00\x00lz4', b'\x03\x00\x00\x00lz9'))
@@ -112,8 +104,8 @@ def test_a_foreign_vector3stamped_layout_is_decoded_message_by_message(tmp_path)
     assert s.value.tolist() == [k * 0.25 for k in range(50)] and s.flag.tolist() == [1.0] * 50
 
 
-def test_a_record_that_is_not_where_its_index_says_is_not_taken(tmp_path):
-    path = many_chunks(tmp_path, 'none')
+def test_a_record_that_is_not_where_its_index_says_is_not_taken(tmp_path, copied_bag):
+    path = copied_bag(tmp_path, SAMPLES, CHANGES, 'none')
     mcap = path / 'run.mcap'
     data = bytearray(mcap.read_bytes())
     stamp = 5 * 500_000  # the sixth V_s message: channel 2, sequence 0, log and publish time
@@ -125,8 +117,8 @@ def test_a_record_that_is_not_where_its_index_says_is_not_taken(tmp_path):
         mcap_index.Index(mcap).fixed_size(SENSOR_VOLTAGE, 44)
 
 
-def test_a_file_without_its_summary_is_not_taken(tmp_path):
-    path = many_chunks(tmp_path)
+def test_a_file_without_its_summary_is_not_taken(tmp_path, copied_bag):
+    path = copied_bag(tmp_path, SAMPLES, CHANGES, 'zstd')
     mcap = path / 'run.mcap'
     data = mcap.read_bytes()
     mcap.write_bytes(data[:len(data) // 2])

@@ -1,6 +1,4 @@
 import os
-import pathlib
-import shutil
 import subprocess
 import sys
 
@@ -17,21 +15,11 @@ from shearpiezo_ros.bag.reader import open_bag
 from shearpiezo_ros.bag.store import BagWriter
 
 
-@pytest.fixture(scope='module')
-def long_bag(tmp_path_factory):
-    """``long_bag(tmp_path, chunk_compression)``: a bag of 40000 samples, about 6 MB of
-    records in several 1 MB chunks, in ``tmp_path``, for the test to damage. Each
-    compression's is written once per module (message by message, 1.4 s) and copied."""
-    written = {}
-
-    def copy(tmp_path, chunk_compression):
-        if chunk_compression not in written:
-            v_s, commands = simulate(40000, {})
-            written[chunk_compression] = write_bag(
-                tmp_path_factory.mktemp(chunk_compression) / 'run', v_s, commands, {},
-                chunk_compression=chunk_compression)
-        return pathlib.Path(shutil.copytree(written[chunk_compression], tmp_path / 'run'))
-    return copy
+# Three 1 MB chunks (~2.3 MB of records), as many as the cuts need: the cut at half the
+# file and the damage a third of the way in fall inside the middle chunk, the cut at two
+# thirds inside it or its message indexes; a whole chunk before, one lost after, whatever
+# the compression.
+LONG_SAMPLES = 12000
 
 
 def test_scalars_decode_stamps_and_values(recorded_bag):
@@ -85,9 +73,9 @@ def test_overwrite_never_removes_a_directory_that_is_not_a_bag(tmp_path):
 
 @pytest.mark.parametrize('chunk_compression', CHUNK_COMPRESSIONS)
 def test_a_killed_recorder_bag_reads_its_whole_chunks_and_says_where_it_stops(
-        tmp_path, long_bag, chunk_compression):
+        tmp_path, copied_bag, chunk_compression):
     """What SIGKILL leaves: no metadata.yaml, the MCAP cut in the middle of a chunk."""
-    path = long_bag(tmp_path, chunk_compression)
+    path = copied_bag(tmp_path, LONG_SAMPLES, {}, chunk_compression)
     mcap = path / 'run.mcap'
     (path / 'metadata.yaml').unlink()
     whole = open_bag(path).scalars(SENSOR_VOLTAGE)  # not cut yet: only the summary is ignored
@@ -104,11 +92,11 @@ def test_a_killed_recorder_bag_reads_its_whole_chunks_and_says_where_it_stops(
 
 @pytest.mark.parametrize('chunk_compression', CHUNK_COMPRESSIONS)
 def test_a_truncated_bag_with_its_metadata_falls_back_to_the_whole_chunks(
-        tmp_path, long_bag, chunk_compression):
-    path = long_bag(tmp_path, chunk_compression)
+        tmp_path, copied_bag, chunk_compression):
+    path = copied_bag(tmp_path, LONG_SAMPLES, {}, chunk_compression)
     os.truncate(path / 'run.mcap', (path / 'run.mcap').stat().st_size * 2 // 3)
     bag = open_bag(path)
-    assert bag.damage and 0 < len(bag.scalars(SENSOR_VOLTAGE).stamp_ns) < 40000
+    assert bag.damage and 0 < len(bag.scalars(SENSOR_VOLTAGE).stamp_ns) < LONG_SAMPLES
 
 
 def middle_of_a_chunk(data, start):
@@ -123,8 +111,8 @@ def middle_of_a_chunk(data, start):
 
 
 @pytest.mark.parametrize('chunk_compression', CHUNK_COMPRESSIONS)
-def test_corrupted_bytes_inside_a_chunk_are_reported(tmp_path, long_bag, chunk_compression):
-    path = long_bag(tmp_path, chunk_compression)
+def test_corrupted_bytes_inside_a_chunk_are_reported(tmp_path, copied_bag, chunk_compression):
+    path = copied_bag(tmp_path, LONG_SAMPLES, {}, chunk_compression)
     mcap = path / 'run.mcap'
     data = bytearray(mcap.read_bytes())
     at = middle_of_a_chunk(data, len(data) // 3)
