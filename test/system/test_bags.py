@@ -28,13 +28,12 @@ def start_recorder(processes, probe, output, *extra):
                60.0, what='the recorder subscribed')
     return recorder
 
-def record_run(processes, probe, output, duration_s, during=None, clock=None):
-    """Recorder first, then the graph with sim_node waiting for it (and for the probe's
-    ``clock``, a RunClock, if given); ``during(procs)`` runs while the graph does. Returns
-    the recorder's exit code."""
+def record_run(processes, probe, output, duration_s, during=None, sim=None):
+    """Recorder first, then the graph with sim_node waiting for it (``sim``: more of
+    sim_node's parameters); ``during(procs)`` runs while the graph does. Returns the
+    recorder's exit code."""
     recorder = start_recorder(processes, probe, output)
-    procs = start_graph(processes, probe, sim={**SINE, 'duration_s': duration_s,
-                                               **(clock.waited_for() if clock else {})},
+    procs = start_graph(processes, probe, sim={**SINE, 'duration_s': duration_s, **(sim or {})},
                         rig={'ppf_controller': {'enabled': True, 'gain': 0.3}})
     if during:
         during(procs)
@@ -79,7 +78,7 @@ def test_bag_of_a_five_process_run_holds_every_sample_and_replays_bit_identical(
     bag_path = tmp_path / 'run'
     clock = RunClock(probe_node)
     code, log = record_run(processes, probe_node, bag_path, 3.0,
-                           during=change_gain_mid_run(clock), clock=clock)
+                           during=change_gain_mid_run(clock), sim=clock.waited_for())
     assert code in (0, -signal.SIGINT), log
     bag = open_bag(bag_path)
     assert bag.damage is None and bag.storage == 'mcap' and bag.version == 9
@@ -144,12 +143,12 @@ def test_the_recorder_says_how_many_publishers_each_subscription_is_matched_to(
                                 topics.ACTUATOR_APPLIED.qos)
     wait_until(lambda: matched() == {topics.ACTUATOR_APPLIED.name: 1}, 30,
                what='the probe matched')
-def graph_up(processes, tmp_path, duration_s, *options, clock=None):
+def graph_up(processes, tmp_path, duration_s, *options, sim=None):
     """`shearpiezo graph up --lockstep` (or ``options``: '--composed', '--realtime') with
-    sim_node waiting for the recorder (and the probe's ``clock``, if given), as the README
-    shows a recorded run."""
+    sim_node waiting for the recorder (``sim``: more of sim_node's parameters), as the
+    README shows a recorded run."""
     config = yaml.safe_load(paths.config_path('sim_rig.yaml').read_text())
-    for name, value in {**SINE, **(clock.waited_for() if clock else {})}.items():
+    for name, value in {**SINE, **(sim or {})}.items():
         if name != 'lockstep':  # into the file's nesting: a dotted key beside it is a repeat
             *groups, key = name.split('.')
             section = config['sim_node']['ros__parameters']
@@ -173,7 +172,7 @@ def test_a_recorder_that_stalls_pauses_the_lockstep_run_and_misses_no_sample(
     recorder = start_recorder(processes, probe_node, tmp_path / 'run')
     clock = RunClock(probe_node)
     graph = graph_up(processes, tmp_path, 3.0, *(['--composed'] if composed else []),
-                     clock=clock)
+                     sim=clock.waited_for())
     clock.wait_for(500_000_000)
     os.kill(recorder.pid, signal.SIGSTOP)
     time.sleep(1.0)  # the stall
