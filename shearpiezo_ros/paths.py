@@ -35,6 +35,11 @@ def config_path(name: str) -> pathlib.Path:
     raise FileNotFoundError(f"config file '{name}' not found; looked in: {', '.join(tried)}")
 
 
+def package_share(package):
+    """The installed share/ directory of ``package`` (another ROS package), or None."""
+    return next((share for share in _candidate_share_dirs(package) if share.is_dir()), None)
+
+
 def interface_text(package, relative):
     """The text of another package's installed file ``share/<package>/<relative>`` (an
     interface definition, e.g. ('std_srvs', 'srv/Trigger.srv')), from the first layout

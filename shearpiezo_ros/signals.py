@@ -8,12 +8,15 @@
 * A node started by ``shearpiezo graph up`` dies with it (the kernel's parent-death signal),
   so a graph killed by SIGKILL or SIGHUP leaves no orphan, and it joins DDS only once
   ``graph up`` has made sure that no other graph runs on the domain (a byte on a pipe).
-* The simulated rig keeps DDS discovery on this machine unless the user chose otherwise.
+* The simulated rig keeps DDS discovery on this machine unless the user chose otherwise, and
+  uses the package's Fast DDS profile unless the user has one (:mod:`.dds_profile`).
 """
 import contextlib
 import ctypes
 import os
 import signal
+
+from shearpiezo_ros import dds_profile
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 GRAPH_PID_ENV = 'SHEARPIEZO_GRAPH_PID'  # set by `graph up` for the nodes it starts
@@ -74,6 +77,13 @@ def deferred():
         restore(previous)
         if came:
             signal.raise_signal(came[0])
+
+
+def prepare_dds(environ=os.environ):
+    """What every entry point does before rclpy starts: discovery on this machine unless the
+    user chose otherwise, and the package's Fast DDS profile unless the user has one."""
+    keep_discovery_local(environ)
+    dds_profile.use_package_profile(environ)
 
 
 def keep_discovery_local(environ=os.environ):

@@ -22,7 +22,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 
 from shearpiezo_ros import cdr, topics
 from shearpiezo_ros.analysis import LatencyHistogram
-from shearpiezo_ros.nodes.common import RateMeter, RigNode, main_for
+from shearpiezo_ros.nodes.common import STOP_ACK_WAIT_S, RateMeter, RigNode, main_for
 from shearpiezo_ros.sample_sync import MAX_MISS_FRACTION, MIN_SAMPLES_JUDGED
 from sim_node.rig_sim import (DISTURBANCE_DEFAULTS, DISTURBANCE_HELP, DaqOutputWatchdog,
                               SimulatedRig, beam_model, daq_wall_timeout_s, disturbance_spec)
@@ -228,6 +228,9 @@ class SimNode(RigNode):
         waited_s = time.monotonic() - self._sent_at
         if (self._held or self._finishing) and waited_s > RECORDER_PATIENCE_S:
             self._held = self.recorder_paced = False  # a recorder must not stall the run
+            # nor its end: one that stopped acknowledging progress will not acknowledge the
+            # last samples either (a dead one stays matched for its DDS lease, 20 s)
+            self.finish_ack_wait_s = STOP_ACK_WAIT_S
             self.get_logger().warn(f'the bag recorder has not acknowledged for '
                                    f'{RECORDER_PATIENCE_S} s: going on without waiting for it')
             if self._finishing:

@@ -70,7 +70,7 @@ def run_up(args):
     config = args.config or str(paths.config_path('sim_rig.yaml'))
     if not os.path.isfile(config):
         raise FileNotFoundError(f'--config {config}: no such file')
-    signals.keep_discovery_local()
+    signals.prepare_dds()
     check_sections(config, args.strict)
     params_files.check_sample_rates([config])
     with claims.claim_domain() as claim:

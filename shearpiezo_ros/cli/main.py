@@ -70,9 +70,9 @@ def ros_executable(prog, add_options, description, argv=None):
 def run_command(parser_of, argv, prog):
     """Parse ``argv`` with ``parser_of()`` and run the chosen function: an error with a
     reason is one line naming ``prog`` and status 2, a stop signal one line."""
-    # The simulated rig's discovery stays on this machine unless the user chose otherwise;
-    # every node a tool starts inherits it.
-    signals.keep_discovery_local()
+    # Discovery on this machine and the package's Fast DDS profile, unless the user chose
+    # otherwise; every node a tool starts inherits them.
+    signals.prepare_dds()
     previous = signals.install()  # a stop signal is one line, never a traceback
     try:
         args = parser_of().parse_args(argv)

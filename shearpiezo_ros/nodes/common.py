@@ -46,6 +46,7 @@ class RigNode(Node):
     """
 
     SAMPLE_STAMPED_PARAMETERS = False  # True: the node calls parameter_log.at_sample
+    finish_ack_wait_s = FINISH_ACK_WAIT_S  # how long a finished run waits for acknowledgements
     # In loop mode (shearpiezo_ros.nodes.rig_loop) the rig loop steps this node's cores:
     # accepted changes and service calls go to it, diagnostics come from it.
     loop_link = None
@@ -350,8 +351,8 @@ def spin_nodes(nodes, executor_kind='events'):
         # briefly, as its peers are stopping too and would never acknowledge.
         failed = [(node.get_name(), node.failure) for node in nodes
                   if getattr(node, 'failure', '')]
-        wait_until_acknowledged(
-            nodes, STOP_ACK_WAIT_S if stop or failed else FINISH_ACK_WAIT_S)
+        wait_until_acknowledged(nodes, STOP_ACK_WAIT_S if stop or failed else min(
+            getattr(node, 'finish_ack_wait_s', FINISH_ACK_WAIT_S) for node in nodes))
         signals.restore(previous)
         executor.shutdown(timeout_sec=1.0)
         for node in nodes:
@@ -383,7 +384,7 @@ def main_for(*node_classes, args=None):
     """
     argv = list(sys.argv if args is None else args)
     prog = os.path.basename(argv[0]) if argv else node_classes[0].__name__
-    signals.keep_discovery_local()
+    signals.prepare_dds()
     previous = signals.install()  # until spin_nodes takes over: raise signals.Stopped
     nodes = None
     try:

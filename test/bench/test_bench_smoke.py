@@ -137,3 +137,14 @@ def test_suite_time_refuses_a_distro_without_its_venv_in_one_line():
                          capture_output=True, text=True, timeout=60)
     assert run.returncode == 2 and 'Traceback' not in run.stderr
     assert "invalid choice: 'nosuch'" in run.stderr.strip().splitlines()[-1]
+
+
+def test_bench_discovery_times_both_settings_beside_the_floor():
+    run = subprocess.run([sys.executable, str(BENCH / 'bench_discovery.py'), '--calls', '1',
+                          '--runs', '1'], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
+    for setting in ('package profile', 'Fast DDS defaults'):
+        assert re.search(rf'^{setting}: param get median [\d.]+ s, max [\d.]+ s \(1 runs\) = '
+                         r'[\d.]+ start-up floors; graph up exit after finished: median',
+                         run.stdout, re.M), run.stdout
+    assert re.search(r'^start-up floor [\d.]+ s', run.stdout, re.M), run.stdout

@@ -197,10 +197,10 @@ def test_a_recorder_that_dies_mid_run_does_not_stall_the_lockstep_run(
     log = processes.log(graph)
     assert graph.returncode == 0 and 'finished: 6000 samples' in log, log
     assert 'the bag recorder has not acknowledged for 4.0 s: going on without waiting' in log
-    # the run went on under control: no fault of the driver's scan watchdog until it ended
-    # (a sim_node whose recorder died can take seconds to exit after it, and the driver,
-    # still up, then faults to 0 V as it should)
-    assert 'no scan tick' not in log.split('finished: ')[0], log
+    # the run went on under control, and ended promptly: sim_node no longer waits at its end
+    # for the dead recorder's acknowledgements (it waited 10 s, and the driver, still up,
+    # faulted on its 5 s scan watchdog after the run)
+    assert 'no scan tick' not in log, log
 
 
 def test_a_real_time_run_starts_beside_an_acknowledging_recorder(
