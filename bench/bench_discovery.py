@@ -79,13 +79,14 @@ def exit_after_finish_s(env, duration_s=0.5):
     proc = subprocess.Popen([os.path.join(BIN, 'shearpiezo'), 'graph', 'up', '--duration',
                              str(duration_s), '--discovery-wait', '0'], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    finished_at = None
+    finished_at, lines = None, []
     for line in proc.stderr:
+        lines.append(line.decode(errors='replace').rstrip())
         if finished_at is None and FINISHED.search(line):
             finished_at = time.perf_counter()
     proc.wait()
     if proc.returncode != 0 or finished_at is None:
-        raise RuntimeError(f'graph up ended with {proc.returncode} without finishing')
+        raise RuntimeError(f'graph up ended with {proc.returncode}: ' + ' | '.join(lines[-5:]))
     return time.perf_counter() - finished_at
 
 
