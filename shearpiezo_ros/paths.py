@@ -5,6 +5,7 @@ Three layouts are supported, tried in order:
 2. ``pip install .`` into a venv: data_files land under ``<sys.prefix>/share``;
 3. the source tree (``pip install -e .`` or ``PYTHONPATH``), which installs no data_files.
 """
+import os
 import pathlib
 import sys
 
@@ -36,8 +37,13 @@ def config_path(name: str) -> pathlib.Path:
 
 
 def package_share(package):
-    """The installed share/ directory of ``package`` (another ROS package), or None."""
-    return next((share for share in _candidate_share_dirs(package) if share.is_dir()), None)
+    """The installed share/ directory of ``package`` (another ROS package), or None. A plain
+    CMake package of a ROS install (Fast DDS in /opt/ros/<distro>) is in no ament index: it
+    is looked for in each prefix of AMENT_PREFIX_PATH too."""
+    prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
+    candidates = [*_candidate_share_dirs(package),
+                  *(pathlib.Path(prefix) / 'share' / package for prefix in prefixes)]
+    return next((share for share in candidates if share.is_dir()), None)
 
 
 def interface_text(package, relative):

@@ -1,5 +1,6 @@
 """The package's Fast DDS profile: used only where the user has none, for the installed
 Fast DDS release, and the same settings in both releases' XML."""
+import os
 import xml.etree.ElementTree as ElementTree
 
 import pytest
@@ -75,3 +76,12 @@ def durations(profile):
 def test_both_releases_profiles_set_the_same_periods():
     v2, v3 = durations('fastdds_profiles_v2.xml'), durations('fastdds_profiles_v3.xml')
     assert v2 == v3 == {'leaseannouncement': 0.25, 'heartbeatperiod': 0.1}
+
+
+def test_fast_dds_of_a_ros_install_is_found_on_the_ament_prefix_path(monkeypatch, tmp_path):
+    """In /opt/ros/<distro> Fast DDS is a plain CMake package, in no ament index."""
+    (tmp_path / 'share' / 'no_such_dds').mkdir(parents=True)
+    monkeypatch.setenv('AMENT_PREFIX_PATH', os.pathsep.join(['/nonexistent', str(tmp_path)]))
+    assert paths.package_share('no_such_dds') == tmp_path / 'share' / 'no_such_dds'
+    monkeypatch.delenv('AMENT_PREFIX_PATH')
+    assert paths.package_share('no_such_dds') is None
