@@ -26,7 +26,7 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 200))
 from machine import load_average, machine  # noqa: E402  (bench/ is this script's directory)
 from suite_time import startup_floor_s  # noqa: E402
 
-from shearpiezo_ros import paths  # noqa: E402
+from shearpiezo_ros import dds_profile, paths  # noqa: E402
 
 BIN = os.path.dirname(sys.executable)
 RIG_NODES = ('actuator_driver', 'ppf_controller', 'sensor_acquisition', 'tip_laser')
@@ -43,8 +43,7 @@ NEUTRAL = {'FASTDDS_DEFAULT_PROFILES_FILE':
 
 def neutral_environment(directory):
     """The environment of the Fast DDS defaults setting: the release's own variable only."""
-    variable = 'FASTDDS_DEFAULT_PROFILES_FILE' if paths.package_share('fastdds') else \
-        'FASTRTPS_DEFAULT_PROFILES_FILE'
+    variable, _ = dds_profile.installed_release()
     path = os.path.join(directory, 'neutral.xml')
     with open(path, 'w') as file:
         file.write(NEUTRAL[variable])

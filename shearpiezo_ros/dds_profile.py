@@ -23,6 +23,13 @@ USER_FILES = ('DEFAULT_FASTDDS_PROFILES.xml', 'DEFAULT_FASTRTPS_PROFILES.xml')
 FAST_DDS_RMW = 'rmw_fastrtps_cpp'
 
 
+def installed_release():
+    """(the variable the installed Fast DDS reads, the package's profile for it), or None
+    when no Fast DDS is installed."""
+    return next((found for release, found in PROFILE_OF_RELEASE.items()
+                 if paths.package_share(release) is not None), None)
+
+
 def use_package_profile(environ=os.environ, cwd='.'):
     """Point Fast DDS at the package's profile in ``environ`` unless the user chose one (see
     the module's docstring). Returns the variable set, or None."""
@@ -32,8 +39,9 @@ def use_package_profile(environ=os.environ, cwd='.'):
         return None
     if any((pathlib.Path(cwd) / name).is_file() for name in USER_FILES):
         return None
-    for release, (variable, profile) in PROFILE_OF_RELEASE.items():
-        if paths.package_share(release) is not None:
-            environ[variable] = str(paths.config_path(profile))
-            return variable
-    return None
+    release = installed_release()
+    if release is None:
+        return None
+    variable, profile = release
+    environ[variable] = str(paths.config_path(profile))
+    return variable

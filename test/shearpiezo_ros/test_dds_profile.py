@@ -31,7 +31,7 @@ def test_the_installed_releases_variable_points_at_its_profile(name, variable, p
 
 
 def test_this_installs_fast_dds_is_found():
-    assert any(paths.package_share(name) for name in dds_profile.PROFILE_OF_RELEASE)
+    assert dds_profile.installed_release() is not None
 
 
 @given(chosen=st.dictionaries(st.sampled_from(VARIABLES + ('RMW_IMPLEMENTATION',)),
