@@ -185,8 +185,8 @@ class _Reader:
             if key not in known:
                 close = difflib.get_close_matches(str(key), known, n=1)
                 hint = f'did you mean {close[0]}?' if close else f'known: {", ".join(known)}'
-                self.fail(f'{field}.{key}' if field else str(key),
-                          f'is not a known key ({hint})')
+                name = str(key) if str(key).isprintable() else repr(key)  # one line
+                self.fail(f'{field}.{name}' if field else name, f'is not a known key ({hint})')
 
     def number(self, data, field, lo=None, lo_open=True, hi=None, hi_open=True):
         value = self._to_float(field, self._get(data, field))

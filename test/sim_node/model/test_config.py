@@ -4,7 +4,7 @@ import pathlib
 
 import pytest
 import yaml
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 from sim_node.model import config
 
@@ -254,6 +254,7 @@ ALL_PATHS = sorted(_paths(printed_data()))
                         min_size=1, max_size=4),
        extra=st.one_of(st.none(), st.tuples(st.sampled_from([()] + ALL_PATHS),
                                             YAML_KEYS, YAML_VALUES)))
+@example(changes=[], extra=(('beam',), 'x\ny', 1))  # found by the suite: a two-line error
 def test_mutated_config_is_parsed_or_one_line_error(changes, extra):
     """Any field deleted or replaced by any YAML value, any key added anywhere: the loader
     returns a config or raises one ValueError line that names the file."""
