@@ -25,8 +25,10 @@ import time
 import numpy as np
 import yaml
 
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 200))
+from machine import isolate_ros  # bench/ is this script's directory
+
+isolate_ros()
+
 BIN = pathlib.Path(sys.executable).parent
 RATE_HZ, PERIOD_NS = 2000.0, 500_000
 QUICK = bool(os.environ.get('BENCH_QUICK')) or '--quick' in sys.argv

@@ -20,10 +20,10 @@ import sys
 import tempfile
 import time
 
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 200))
+from machine import isolate_ros, load_average, machine  # bench/ is this script's directory
 
-from machine import load_average, machine  # noqa: E402  (bench/ is this script's directory)
+isolate_ros()
+
 from suite_time import startup_floor_s  # noqa: E402
 
 from shearpiezo_ros import dds_profile, paths  # noqa: E402

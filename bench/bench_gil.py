@@ -30,11 +30,11 @@ import sys
 import threading
 import time
 
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 200))
+from machine import isolate_ros, load_average, machine  # bench/ is this script's directory
+
+isolate_ros()
 
 import bench_pacing  # noqa: E402  (bench/ is this script's directory)
-from machine import load_average, machine  # noqa: E402
 
 RATE_HZ = 10_000.0
 SWITCH_INTERVALS_S = (None, 1e-4, 2e-5)  # None: Python's default, 5 ms

@@ -32,11 +32,11 @@ import tempfile
 import time
 from dataclasses import dataclass
 
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 200))
+from machine import isolate_ros, load_average, machine  # bench/ is this script's directory
+
+isolate_ros()
 
 import relay_ring  # noqa: E402  (bench/ is this script's directory)
-from machine import load_average, machine  # noqa: E402
 import yaml  # noqa: E402
 
 SHEARPIEZO = os.path.join(os.path.dirname(sys.executable), 'shearpiezo')

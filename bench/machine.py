@@ -4,6 +4,18 @@ import os
 import sys
 
 
+# ROS 2 on Linux: domain ids up to 101 keep every DDS port (7400 + 250 * id + ...) below the
+# ephemeral range (32768-60999), where a socket of any process may already hold it.
+SAFE_DOMAIN_IDS = 100
+
+
+def isolate_ros():
+    """DDS on loopback only, on a domain of this process's own (unless one is set): call it
+    before anything loads rclpy."""
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % SAFE_DOMAIN_IDS))
+
+
 def machine():
     """CPU model, cores, Python and rclpy versions."""
     with open('/proc/cpuinfo') as cpuinfo:

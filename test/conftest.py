@@ -1,26 +1,37 @@
 """Test isolation and the process harness shared by every test.
 
 DDS must never leave this machine: every process started here (and this one) gets
-ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a ROS_DOMAIN_ID unique to the test session and,
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a ROS_DOMAIN_ID unique to the test file and,
 under pytest-xdist (``make test``), to the worker, so two workers' graphs never meet.
 """
+import itertools
 import os
 
 
-def _domain_id():
-    """1 + a slot of the session, plus the xdist worker's index (gw0, gw1, ...)."""
+# Domain ids 1-100 only: a domain's DDS ports are 7400 + 250 * id + 10 + 2 * participant and
+# up, and above id 101 they fall in Linux's ephemeral range (32768-60999), where any socket
+# of any process (Fast DDS's own sending sockets among them) may hold one first. The suite
+# drew ids up to 200, so about half of its sessions ran there.
+DOMAIN_IDS = 100
+
+
+def _domain_ids():
+    """The ROS domains of this process, one after the other: under xdist, those of one worker
+    are 1 + the worker's index (gw0, gw1, ...) modulo the number of workers, so two workers
+    of a run never share one; each run starts at a slot of its own."""
     if 'SHEARPIEZO_TEST_DOMAIN_ID' in os.environ:
-        return int(os.environ['SHEARPIEZO_TEST_DOMAIN_ID'])
+        return itertools.repeat(int(os.environ['SHEARPIEZO_TEST_DOMAIN_ID']))
     worker = os.environ.get('PYTEST_XDIST_WORKER')
-    if worker is None:
-        return 1 + os.getpid() % 200
-    workers = int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1'))
-    session = os.getppid()  # the controller: the same for every worker of one run
-    return 1 + (session % (200 // workers)) * workers + int(worker.removeprefix('gw'))
+    workers = int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1')) if worker else 1
+    index = int(worker.removeprefix('gw')) if worker else 0
+    start = os.getppid() if worker else os.getpid()  # xdist's controller: one per run
+    slots = DOMAIN_IDS // workers
+    return (1 + ((start + n) % slots) * workers + index for n in itertools.count())
 
 
+_DOMAINS = _domain_ids()
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ['ROS_DOMAIN_ID'] = str(_domain_id())
+os.environ['ROS_DOMAIN_ID'] = str(next(_DOMAINS))
 
 import pathlib  # noqa: E402  (the environment must be set before anything loads rclpy)
 import sys  # noqa: E402
@@ -106,9 +117,18 @@ def processes(tmp_path):
     group.stop_all()
 
 
-@pytest.fixture(scope='session')
-def probe_node():
-    """An rclpy node in the test process, spun in a background thread."""
+@pytest.fixture(scope='module', autouse=True)
+def ros_domain():
+    """A ROS domain of its own for each test file, so that what one file leaves on DDS stays
+    there: seen under load, a worker's probe stopped hearing every node started after some
+    test, and every later test of that worker failed, in other files too."""
+    os.environ['ROS_DOMAIN_ID'] = str(next(_DOMAINS))
+    return os.environ['ROS_DOMAIN_ID']
+
+
+@pytest.fixture(scope='module')
+def probe_node(ros_domain):
+    """An rclpy node in the test process on the file's domain, spun in a background thread."""
     from harness import probe
     return probe.node()
 

@@ -4,6 +4,12 @@ from shearpiezo_ros import params_files, paths, topics
 from shearpiezo_ros.param_client import ParameterClient
 
 RIG_NODES = ('actuator_driver', 'ppf_controller', 'sensor_acquisition', 'tip_laser')
+# `graph up` looks on DDS for 3 s for rig nodes of another machine before it starts its own.
+# With discovery on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, every test) no other
+# machine can be seen, so the suite's runs skip the look with the command's own option; the
+# look is tested where it is the subject (test_stopping, an interrupted start-up in
+# test_graph_cli) and the README's commands run as written.
+NO_LOOK = ('--discovery-wait', '0')
 
 
 def ros_args(params_file, node, overrides, directory):

@@ -1,12 +1,16 @@
 """One rclpy node inside the test process, spun by a background executor thread."""
+import os
 import threading
 
 _state = {}
 
 
 def node():
-    """The session's probe node (created on first use)."""
-    if 'node' not in _state:
+    """The probe node of the current ROS_DOMAIN_ID (created on first use; the one of another
+    domain is shut down)."""
+    domain = os.environ['ROS_DOMAIN_ID']
+    if _state.get('domain') != domain:
+        shutdown()
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         context = rclpy.Context()
@@ -16,7 +20,8 @@ def node():
         executor.add_node(probe)
         thread = threading.Thread(target=_spin, args=(executor, context), daemon=True)
         thread.start()
-        _state.update(node=probe, context=context, executor=executor, thread=thread)
+        _state.update(node=probe, context=context, executor=executor, thread=thread,
+                      domain=domain)
     return _state['node']
 
 

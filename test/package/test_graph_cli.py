@@ -15,6 +15,7 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from harness.graph import NO_LOOK
 from harness.processes import rig_node_children, wait_until
 from shearpiezo_ros import paths, signals
 from shearpiezo_ros.cli import graph, main
@@ -147,7 +148,7 @@ def test_graph_up_refuses_a_file_that_is_not_yaml(tmp_path):
 def test_composed_graph_refuses_a_parameter_out_of_range_in_one_line(tmp_path):
     config = tmp_path / 'f.yaml'
     config.write_text('ppf_controller:\n  ros__parameters:\n    gain: 1.5\n')
-    run = shearpiezo('graph', 'up', '--composed', '--config', str(config))
+    run = shearpiezo('graph', 'up', '--composed', *NO_LOOK, '--config', str(config))
     assert_one_line_refusal(run, 'ppf_controller', "'gain'", '1.5', '[0.0, 1.0)')
 
 
@@ -164,7 +165,7 @@ def test_a_bad_value_is_one_line_and_status_2_in_both_modes(tmp_path):
     """Found by a new user: five processes said it in two lines and exited 1."""
     config = tmp_path / 'f.yaml'
     config.write_text('ppf_controller:\n  ros__parameters:\n    gain: 1.5\n')
-    runs = {mode: shearpiezo('graph', 'up', *flags, '--config', str(config))
+    runs = {mode: shearpiezo('graph', 'up', *flags, *NO_LOOK, '--config', str(config))
             for mode, flags in MODES.items()}
     for run in runs.values():
         assert_one_line_refusal(run, 'ppf_controller', "'gain'", '1.5', '[0.0, 1.0)')
@@ -215,7 +216,7 @@ def test_no_strict_warns_once_in_both_modes(tmp_path):
     path.write_text(yaml.safe_dump(config))
     warnings = {}
     for mode, flags in MODES.items():
-        run = shearpiezo('graph', 'up', *flags, '--no-strict', '--duration', '0.05',
+        run = shearpiezo('graph', 'up', *flags, *NO_LOOK, '--no-strict', '--duration', '0.05',
                          '--config', str(path), timeout=300)
         assert run.returncode == 0, run.stderr
         warnings[mode] = sorted(not_logs(run.stderr))

@@ -9,6 +9,7 @@ import time
 
 import pytest
 
+from harness.graph import NO_LOOK
 from harness.processes import executable, wait_until
 from shearpiezo_ros import paths
 from shearpiezo_ros.param_client import ParameterClient
@@ -101,8 +102,8 @@ def test_an_integer_for_a_double_is_the_number_it_is(tmp_path, processes, probe_
 def test_graph_up_refuses_a_misspelt_parameter_and_stops_every_node(tmp_path):
     config = params_file(tmp_path, 'ppf_controller', gian=0.5)
     started = time.monotonic()
-    run = subprocess.run([SHEARPIEZO, 'graph', 'up', '--config', config], capture_output=True,
-                         text=True, timeout=START_TIMEOUT_S)
+    run = subprocess.run([SHEARPIEZO, 'graph', 'up', *NO_LOOK, '--config', config],
+                         capture_output=True, text=True, timeout=START_TIMEOUT_S)
     print(f'graph up refused a misspelt parameter in {time.monotonic() - started:.1f} s')
     assert run.returncode == 2  # as the composed graph and the node alone
     assert 'Traceback' not in run.stderr, run.stderr

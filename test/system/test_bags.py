@@ -8,7 +8,7 @@ import time
 import pytest
 import yaml
 
-from harness.graph import set_accepted, start_graph
+from harness.graph import NO_LOOK, set_accepted, start_graph
 from harness.processes import wait_until
 from shearpiezo_ros import paths, topics
 from shearpiezo_ros.bag import parameters
@@ -158,8 +158,8 @@ def graph_up(processes, tmp_path, duration_s, *options, sim=None):
     config_path = tmp_path / 'graph.yaml'
     config_path.write_text(yaml.safe_dump(config))
     mode = [] if '--realtime' in options else ['--lockstep']
-    return processes.start('shearpiezo', 'graph', 'up', *mode, '--duration', str(duration_s),
-                           '--config', str(config_path), *options)
+    return processes.start('shearpiezo', 'graph', 'up', *mode, *NO_LOOK, '--duration',
+                           str(duration_s), '--config', str(config_path), *options)
 
 
 @pytest.mark.parametrize('composed', [False, True], ids=['five processes', 'composed'])

@@ -15,6 +15,7 @@ import time
 import pytest
 
 from harness.foxglove_client import FoxgloveClient
+from harness.graph import NO_LOOK
 from harness.probe import Recording
 from harness.processes import wait_until
 from shearpiezo_ros import cdr, topics
@@ -54,7 +55,7 @@ def rig(tmp_path_factory, probe_node):
     group = ProcessGroup(tmp_path_factory.mktemp('view'))
     recording = Recording(probe_node, (topics.TIP_LASER, topics.ACTUATOR_APPLIED))
     try:
-        group.start('shearpiezo', 'graph', 'up')
+        group.start('shearpiezo', 'graph', 'up', *NO_LOOK)
         view = View(group, '--topic-rate', f'{topics.ACTUATOR_APPLIED.name}=0')
         yield view, recording
     finally:
