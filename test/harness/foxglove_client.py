@@ -22,12 +22,15 @@ _CALL_HEADER = struct.Struct('<BIII')  # opcode, service id, call id, encoding l
 class FoxgloveClient:
     """One connection; read with :meth:`until` (JSON and data are queued as they come)."""
 
-    def __init__(self, url, timeout_s=20.0, keepalive=True):
+    def __init__(self, url, timeout_s=20.0, keepalive=True, max_queue=16):
         """``keepalive``: ping the server every 20 s and give up when no pong comes within
         20 s (the websockets default); a client that stops reading must not, since the
-        pong waits behind what it left unread."""
+        pong waits behind what it left unread. ``max_queue``: how many messages the
+        connection's reading thread takes off the socket ahead of :meth:`until` (the
+        websockets default, 16, hands them over a few at a time)."""
         self._connection = connect(url, subprotocols=[SUBPROTOCOL], open_timeout=timeout_s,
-                                   compression=None, ping_interval=20.0 if keepalive else None)
+                                   compression=None, ping_interval=20.0 if keepalive else None,
+                                   max_queue=max_queue)
         self.ws = self._connection.__enter__()
         self.server_info = None
         self.channels = {}  # topic -> advertised channel

@@ -43,8 +43,9 @@ class View:
             self.url = f'ws://{match[1]}:{match[2]}'
         return match
 
-    def client(self, keepalive=True):
-        return FoxgloveClient(self.url, timeout_s=60.0, keepalive=keepalive)
+    def client(self, keepalive=True, max_queue=16):
+        return FoxgloveClient(self.url, timeout_s=60.0, keepalive=keepalive,
+                              max_queue=max_queue)
 
 
 @pytest.fixture(scope='module')
@@ -259,6 +260,10 @@ SPEED_WINDOW_S = 3.0  # wall time of /clock over which the graph's speed is meas
 # shared cores slows the lockstep graph a little); a client that held the graph or the other
 # client back would stop them.
 SLOWED_AT_MOST = 3.0
+# What the stuck client's reading thread may take off its socket ahead of the test, once it
+# reads again: handed over 16 at a time (the websockets default), reading back the 68 000
+# messages queued for it took 21 s; it stops reading all the same.
+STUCK_MAX_QUEUE = 4096
 
 
 def clocks(client, subscription):
@@ -287,7 +292,8 @@ def test_a_client_that_stops_reading_is_dropped_for_and_slows_no_one(rig, proces
     other subscribes every channel and stops reading."""
     view = View(processes, '--rate-hz', '0')  # every message of every topic
     log = view.proc.log_path.read_text
-    with view.client() as good, view.client(keepalive=False) as stuck:
+    with view.client() as good, view.client(keepalive=False,
+                                                  max_queue=STUCK_MAX_QUEUE) as stuck:
         clock = good.subscribe(topics.CLOCK.name)
         alone = speed(good, clock, 0, 'the graph\'s speed with one client')
         watched = {topic: stuck.subscribe(topic) for topic in stuck.channels}
