@@ -161,11 +161,11 @@ def out_dir(args):
     again if nothing was written into them (a failed or interrupted run leaves nothing)."""
     out = args.out or os.path.join('out', args.name)
     created = _missing_directories(out)
-    try:
-        os.makedirs(out, exist_ok=True)
-    except OSError as error:
-        raise ValueError(f'--out {out}: cannot create the directory ({error.strerror})')
-    try:
+    try:  # a Ctrl-C inside makedirs, between two of its directories, is cleaned up too
+        try:
+            os.makedirs(out, exist_ok=True)
+        except OSError as error:
+            raise ValueError(f'--out {out}: cannot create the directory ({error.strerror})')
         if not os.access(out, os.W_OK | os.X_OK):
             raise ValueError(f'--out {out}: the directory is not writable')
         yield out
@@ -173,6 +173,8 @@ def out_dir(args):
         for path in created:  # innermost first; a directory with anything in it stays
             try:
                 os.rmdir(path)
+            except FileNotFoundError:  # interrupted before makedirs got to it
+                continue
             except OSError:
                 break
 

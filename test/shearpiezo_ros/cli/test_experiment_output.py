@@ -101,3 +101,26 @@ def test_time_response_prints_no_bound_when_the_loop_stays_linear(tmp_path):
     assert any(n.startswith('no saturation') for n in written['notes'])
     assert written['voltage_bound']['cancelling_voltage_v'] == pytest.approx(
         0.1 * _tip_row_at_f1(0.11)[1], rel=1e-9)
+
+
+@pytest.mark.parametrize('made', [0, 1, 2, 3])
+def test_a_ctrl_c_while_the_output_directories_are_made_leaves_none_of_them(
+        tmp_path, monkeypatch, made):
+    """Found under load (a busy loop beside the suite): a Ctrl-C the moment `--out a/b/c`
+    existed left `a` behind. Here the interrupt comes after ``made`` of the three."""
+    import argparse
+    import os
+
+    from shearpiezo_ros.cli import experiment
+
+    def interrupted_makedirs(path, exist_ok=False):
+        for depth in range(1, made + 1):
+            os.mkdir(tmp_path.joinpath(*['a', 'b', 'c'][:depth]))
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(experiment.os, 'makedirs', interrupted_makedirs)
+    args = argparse.Namespace(out=str(tmp_path / 'a' / 'b' / 'c'), name='identify')
+    with pytest.raises(KeyboardInterrupt):
+        with experiment.out_dir(args):
+            pass
+    assert list(tmp_path.iterdir()) == []
