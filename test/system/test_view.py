@@ -43,9 +43,9 @@ class View:
             self.url = f'ws://{match[1]}:{match[2]}'
         return match
 
-    def client(self, keepalive=True, max_queue=16):
-        return FoxgloveClient(self.url, timeout_s=60.0, keepalive=keepalive,
-                              max_queue=max_queue)
+    def client(self, **options):
+        """A client of this view; ``options`` as :class:`FoxgloveClient` takes them."""
+        return FoxgloveClient(self.url, timeout_s=60.0, **options)
 
 
 @pytest.fixture(scope='module')

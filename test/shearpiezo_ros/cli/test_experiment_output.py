@@ -1,14 +1,16 @@
 """What ``shearpiezo experiment ... --model-only`` prints and writes, in this process (no
 ROS): settings under names with units, and each figure printed once."""
+import argparse
 import contextlib
 import io
 import json
 import math
+import os
 
 import pytest
 
 from harness.summaries import summary_keys
-from shearpiezo_ros.cli import main
+from shearpiezo_ros.cli import experiment, main
 from shearpiezo_ros.experiments import summary
 
 
@@ -108,11 +110,6 @@ def test_a_ctrl_c_while_the_output_directories_are_made_leaves_none_of_them(
         tmp_path, monkeypatch, made):
     """Found under load (a busy loop beside the suite): a Ctrl-C the moment `--out a/b/c`
     existed left `a` behind. Here the interrupt comes after ``made`` of the three."""
-    import argparse
-    import os
-
-    from shearpiezo_ros.cli import experiment
-
     def interrupted_makedirs(path, exist_ok=False):
         for depth in range(1, made + 1):
             os.mkdir(tmp_path.joinpath(*['a', 'b', 'c'][:depth]))
