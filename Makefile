@@ -9,7 +9,10 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 SOURCES := $(shell git ls-files -co --exclude-standard -- setup.py setup.cfg package.xml 'shearpiezo_ros/*' 'sim_node/*' 'config/*' 2>/dev/null)
 
 # Parallel test workers (pytest-xdist); each gets a ROS domain of its own (test/conftest.py).
-TEST_WORKERS ?= 2
+# The live tier waits on processes and discovery as much as it computes: three workers on two
+# cores. The fast tier only computes: a third worker there adds its imports and nothing else.
+TEST_WORKERS ?= 3
+CHECK_WORKERS ?= 2
 
 .PHONY: demo test check install lock bench clean
 
@@ -19,17 +22,19 @@ demo: $(VENV)/.installed
 
 # pytest caches its rewritten test modules as bytecode: with PYTHONDONTWRITEBYTECODE set (as
 # some shells and CI images do) each worker of each stage rewrote all of them again (~5 s).
-PYTEST := PYTHONDONTWRITEBYTECODE= $(BIN)/python -m pytest -p no:cacheprovider -n $(TEST_WORKERS) --dist loadfile
+# xdist would hand out the files by their count of tests; test/harness/order.py's order is
+# by measured time (--no-loadscope-reorder keeps it).
+PYTEST := PYTHONDONTWRITEBYTECODE= $(BIN)/python -m pytest -p no:cacheprovider --dist loadfile --no-loadscope-reorder
 
 # The whole suite: what CI runs and the README's test command. The fast tier first (a
 # broken core fails within a minute), then the live tier; each test runs once.
 test: check
-	$(PYTEST) -m live $(PYTEST_ARGS)
+	$(PYTEST) -n $(TEST_WORKERS) -m live $(PYTEST_ARGS)
 
 # The fast tier for the edit-test loop: unit and property tests, no live graph, no
 # installed executable (under a minute).
 check: $(VENV)/.installed
-	$(PYTEST) -m 'not live' $(PYTEST_ARGS)
+	$(PYTEST) -n $(CHECK_WORKERS) -m 'not live' $(PYTEST_ARGS)
 
 install: $(VENV)/.installed
 

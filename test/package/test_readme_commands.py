@@ -26,6 +26,7 @@ import pytest
 
 from harness.commands import run_as_typed, user_environment
 from harness.processes import wait_until
+from shearpiezo_ros.params_files import NODE_NAMES
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 
@@ -75,9 +76,12 @@ class Elsewhere:
 
 
 def graph_ready(env, cwd):
-    """The graph answers parameter calls (the commands of the README's other shell)."""
-    return run_as_typed('shearpiezo param get /sim_node sample_rate_hz --timeout 5', cwd, env,
-               60).returncode == 0
+    """Every node of the graph answers a parameter call, so each is built and spinning:
+    `graph up`'s start-up, in which a Ctrl-C is an interrupted start (status 130), is over.
+    (sim_node alone answering is not that: on a loaded machine another node was still
+    being built.)"""
+    return run_as_typed(' && '.join(f'shearpiezo param get /{name} sample_rate_hz --timeout 5'
+                                    for name in NODE_NAMES), cwd, env, 60).returncode == 0
 
 
 def view_ready(env, cwd):
