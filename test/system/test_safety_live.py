@@ -267,8 +267,11 @@ def test_a_real_time_run_that_misses_deadlines_says_so_once(processes, probe_nod
     """20 kHz real time is far beyond this graph in Python: most deadlines are missed."""
     diagnostics = Diagnostics(probe_node)
     rate = {'sample_rate_hz': 20000.0}
+    # 10 000 samples: at the graph's 1-3 k samples/s here, several of sim_node's 1 s
+    # diagnostics and thousands of late samples, each a chance to say it again (1 s of
+    # samples took 16-32 s of both cores).
     procs = start_graph(processes, probe_node, rig={n: rate for n in RIG_NODES},
-                        sim={**rate, 'lockstep': False, 'duration_s': 1.0})
+                        sim={**rate, 'lockstep': False, 'duration_s': 0.5})
     level, message, values = diagnostics.wait_for(
         '/sim_node', lambda level, message, values: level == DiagnosticStatus.ERROR, 60,
         what='an ERROR report from sim_node')
