@@ -9,10 +9,10 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 SOURCES := $(shell git ls-files -co --exclude-standard -- setup.py setup.cfg package.xml 'shearpiezo_ros/*' 'sim_node/*' 'config/*' 2>/dev/null)
 
 # Parallel test workers (pytest-xdist); each gets a ROS domain of its own (test/conftest.py).
-# The live tier waits on processes and discovery as much as it computes: three workers on two
-# cores. The fast tier only computes: a third worker there adds its imports and nothing else.
-TEST_WORKERS ?= 3
-CHECK_WORKERS ?= 2
+# Two: three on these two cores took the live tier from about 520 to 413-449 s, but three
+# fresh-clone runs of .ci/run on three each failed on a participant that heard nothing (the
+# Fast DDS defect in README.md, which load makes likelier).
+TEST_WORKERS ?= 2
 
 .PHONY: demo test check install lock bench clean
 
@@ -34,7 +34,7 @@ test: check
 # The fast tier for the edit-test loop: unit and property tests, no live graph, no
 # installed executable (under a minute).
 check: $(VENV)/.installed
-	$(PYTEST) -n $(CHECK_WORKERS) -m 'not live' $(PYTEST_ARGS)
+	$(PYTEST) -n $(TEST_WORKERS) -m 'not live' $(PYTEST_ARGS)
 
 install: $(VENV)/.installed
 
