@@ -65,6 +65,9 @@ def test_the_view_serves_the_rig_loop(processes):
         kind, answer = client.call('/actuator_driver/emergency_stop', cdr.CDR_LE + b'\x00')
         assert kind == 'response', answer
     samples = scalars(client, laser)
-    assert all(stamp > 0 and abs(z) < 5e-3 for stamp, z in samples), samples
+    # Sample 0 is stamped 0 s: a view that subscribes before the loop's first sample gets
+    # it (first seen once this file ran on its own, earlier in the suite). An unstamped
+    # stream would be all 0 s: the distinct stamps below.
+    assert all(stamp >= 0 and abs(z) < 5e-3 for stamp, z in samples), samples
     assert len({stamp for stamp, _ in samples}) > 20  # the loop's samples, live
     assert loop.poll() is None, processes.log(loop)
