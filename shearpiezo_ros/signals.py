@@ -8,11 +8,15 @@
 * A node started by ``shearpiezo graph up`` dies with it (the kernel's parent-death signal),
   so a graph killed by SIGKILL or SIGHUP leaves no orphan, and it joins DDS only once
   ``graph up`` has made sure that no other graph runs on the domain (a byte on a pipe).
+* A stopping process ends in bounded time even when the middleware's teardown hangs (a Fast
+  DDS deadlock on a peer's removal): after :data:`TEARDOWN_BOUND_S` s, Python's fault
+  handler prints where every thread is and ends the process, status 1.
 * The simulated rig keeps DDS discovery on this machine unless the user chose otherwise, and
   uses the package's Fast DDS profile unless the user has one (:mod:`.dds_profile`).
 """
 import contextlib
 import ctypes
+import faulthandler
 import os
 import signal
 
@@ -23,6 +27,10 @@ GRAPH_PID_ENV = 'SHEARPIEZO_GRAPH_PID'  # set by `graph up` for the nodes it sta
 GO_FD_ENV = 'SHEARPIEZO_GO_FD'  # the pipe on which `graph up` says "start"
 STARTED_FD_ENV = 'SHEARPIEZO_STARTED_FD'  # the pipe on which a node says "started"
 _PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+# Destroying the nodes and leaving rclpy takes well under 1 s, also on a loaded machine; a
+# node past this has hung, and killing it is what a user would do by hand. By then a driver
+# has ramped to 0 V (its on_shutdown comes first).
+TEARDOWN_BOUND_S = 5.0
 
 
 _raised = []  # the stops that raised Stopped since the last install()
@@ -77,6 +85,24 @@ def deferred():
         restore(previous)
         if came:
             signal.raise_signal(came[0])
+
+
+@contextlib.contextmanager
+def bounded_teardown(seconds=TEARDOWN_BOUND_S):
+    """The block (tearing nodes down) ends within ``seconds`` or the process does. The
+    fault handler's watchdog is a thread of its own that needs no GIL, so it acts even
+    when the main thread hangs inside the middleware, holding the GIL."""
+    faulthandler.dump_traceback_later(seconds, exit=True)
+    try:
+        yield
+    finally:
+        faulthandler.cancel_dump_traceback_later()
+
+
+def bound_exit(seconds=TEARDOWN_BOUND_S):
+    """The process is leaving (rclpy's shutdown, the interpreter's exit): end it within
+    ``seconds`` however that goes."""
+    faulthandler.dump_traceback_later(seconds, exit=True)
 
 
 def prepare_dds(environ=os.environ):

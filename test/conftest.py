@@ -109,6 +109,18 @@ def _start_order(item):
 _SHM_BEFORE = pytest.StashKey[set]()
 
 
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    """A failed live test says what its processes were doing: the state of each (before the
+    teardown stops them) and its log's last lines. A hang, a deaf node or a crash each look
+    different there, which a CI log otherwise cannot tell apart."""
+    outcome = yield
+    report = outcome.get_result()
+    group = getattr(item, 'funcargs', {}).get('processes')
+    if report.failed and call.when == 'call' and isinstance(group, ProcessGroup):
+        report.sections.append(('the processes at the failure', group.report()))
+
+
 @pytest.fixture
 def processes(tmp_path):
     """Start installed executables as separate processes; all are stopped at teardown."""

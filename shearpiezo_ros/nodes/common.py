@@ -354,9 +354,10 @@ def spin_nodes(nodes, executor_kind='events'):
         wait_until_acknowledged(nodes, STOP_ACK_WAIT_S if stop or failed else min(
             getattr(node, 'finish_ack_wait_s', FINISH_ACK_WAIT_S) for node in nodes))
         signals.restore(previous)
-        executor.shutdown(timeout_sec=1.0)
-        for node in nodes:
-            node.destroy_node()
+        with signals.bounded_teardown():
+            executor.shutdown(timeout_sec=1.0)
+            for node in nodes:
+                node.destroy_node()
     if failed:
         raise RunFailed(*failed[0])
     return stop[0] if stop else None
@@ -403,6 +404,7 @@ def main_for(*node_classes, args=None):
         raise SystemExit(2) from None
     finally:
         signals.restore(previous)
+        signals.bound_exit()
         rclpy.try_shutdown()
 
 

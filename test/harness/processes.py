@@ -61,6 +61,18 @@ class ProcessGroup:
             _signal_group(proc, signal.SIGKILL)  # children that outlived their parent
         return [proc.returncode for proc in procs]
 
+    def report(self, tail_lines=12):
+        """What a failed test leaves to read: each process's state (its threads' states
+        and where they wait, while it runs) and the last lines of its log."""
+        parts = []
+        for proc in self._procs:
+            state = (f'exit {proc.returncode}' if proc.poll() is not None
+                     else threads_state(proc.pid))
+            lines = self.log(proc).splitlines()[-tail_lines:]
+            parts.append(f'--- {proc.log_path.name} (pid {proc.pid}, {state})\n'
+                         + '\n'.join(lines))
+        return '\n'.join(parts)
+
     def kill(self, proc):
         """SIGKILL the process group at once: a crash, as far as the others can tell."""
         _signal_group(proc, signal.SIGKILL)
@@ -99,6 +111,20 @@ def stat(pid):
         return None
     fields = text.rsplit(')', 1)[1].split()
     return fields[0], int(fields[1])
+
+
+def threads_state(pid):
+    """'threads: R x2, S (futex_wait) x5, ...' for a live process: a hung one shows how."""
+    counts = {}
+    for task in pathlib.Path(f'/proc/{pid}/task').glob('[0-9]*'):
+        try:
+            state = (task / 'stat').read_text().rsplit(')', 1)[1].split()[0]
+            wchan = (task / 'wchan').read_text().strip()
+        except OSError:
+            continue
+        key = f'{state} ({wchan})' if wchan not in ('', '0') else state
+        counts[key] = counts.get(key, 0) + 1
+    return 'threads: ' + ', '.join(f'{k} x{n}' for k, n in sorted(counts.items()))
 
 
 def alive(pid):

@@ -1,6 +1,10 @@
-"""Stop signals during start-up (no rclpy): one Stopped, however many signals follow."""
+"""Stop signals during start-up (no rclpy): one Stopped, however many signals follow; a
+teardown that hangs ends the process."""
 import os
 import signal
+import subprocess
+import sys
+import time
 
 import pytest
 
@@ -47,3 +51,34 @@ def test_a_stop_signal_held_back_by_deferred_raises_when_the_block_ends(installe
             os.kill(os.getpid(), signal.SIGINT)
             done.append('the block went on')
     assert done == ['the block went on']
+
+
+def _python(code):
+    """Run ``code`` in a fresh interpreter; (completed process, wall seconds)."""
+    started = time.monotonic()
+    done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          timeout=60)
+    return done, time.monotonic() - started
+
+
+def test_a_teardown_that_hangs_holding_the_gil_ends_the_process_saying_where():
+    """A hang inside the middleware's C++ keeps the GIL: a Python thread could not act."""
+    done, took = _python(
+        'import ctypes\n'
+        'from shearpiezo_ros import signals\n'
+        'with signals.bounded_teardown(0.5):\n'
+        '    ctypes.PyDLL(None).sleep(30)  # a C call that never lets go of the GIL\n')
+    assert done.returncode == 1, done.stderr
+    assert took < 10
+    assert 'Timeout' in done.stderr and 'line 4' in done.stderr  # where it hung
+
+
+def test_a_teardown_within_its_bound_leaves_the_process_to_go_on():
+    done, _ = _python(
+        'import time\n'
+        'from shearpiezo_ros import signals\n'
+        'with signals.bounded_teardown(0.3):\n'
+        '    pass\n'
+        'time.sleep(0.6)  # an experiment spins its next graph\n'
+        'print("went on")\n')
+    assert (done.returncode, done.stdout, done.stderr) == (0, 'went on\n', '')

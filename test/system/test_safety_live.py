@@ -195,17 +195,31 @@ def test_a_dead_scan_clock_ramps_the_driver_to_0_v_within_the_scan_timeout(
     diagnostics.close()
 
 
+def daq_holding(diagnostics, probe_node, applied):
+    """sim_node's report once its DAQ holds the driver's answers. A stall of the driver
+    longer than the watchdog (a loaded machine) trips the DAQ as the hardware would, and only
+    an update of exactly 0 V releases it, which a driven actuator may not give for a long
+    time at a slow sample rate: an e-stop brings that 0 V, and re-arming drives again."""
+    _, _, values = diagnostics.wait_for('/sim_node', lambda *_: True, 30,
+                                        what='a report of sim_node')
+    if values['daq_watchdog_tripped'] == 'True':
+        assert call(probe_node, topics.EMERGENCY_STOP).success
+        at_rest_since(applied, 'the e-stop bringing 0 V')
+        mark = len(applied)
+        assert call(probe_node, topics.ARM).success
+        wait_until(lambda: any(abs(v) > 1.0 for _, v in applied[mark:]), 60,
+                   what='the actuator driven again')
+    return diagnostics.wait_for(
+        '/sim_node', lambda level, message, values: values['daq_watchdog_tripped'] == 'False',
+        30, what='the DAQ holding the driver\'s answers')[2]
+
+
 def test_killing_the_driver_leaves_0_v_on_the_beam_within_the_daq_watchdog(
         processes, probe_node):
     diagnostics = Diagnostics(probe_node)
     procs, recording, applied = driven(processes, probe_node,
                                        sim={'daq_watchdog_periods': DAQ_WATCHDOG_PERIODS})
-    # A stall of the driver longer than the watchdog before the kill trips the DAQ as the
-    # hardware would: count the trips from here
-    _, _, values = diagnostics.wait_for(
-        '/sim_node', lambda level, message, values: values['daq_watchdog_tripped'] == 'False',
-        30, what='the DAQ holding the driver\'s answers')
-    trips_before = int(values['daq_watchdog_trips'])
+    trips_before = int(daq_holding(diagnostics, probe_node, applied)['daq_watchdog_trips'])
     processes.kill(procs['actuator_driver'])
     recording.close()
     # lockstep: each sample without an answer waits lockstep_timeout_s

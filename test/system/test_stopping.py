@@ -13,7 +13,7 @@ import time
 
 import pytest
 
-from harness.processes import alive, children, rig_node_children, stat, wait_until
+from harness.processes import alive, children, rig_node_children, threads_state, wait_until
 from shearpiezo_ros import topics
 from shearpiezo_ros.param_client import ParameterClient
 
@@ -55,6 +55,11 @@ class Tool:
                 return took
             time.sleep(0.01)
         return None
+
+    def lingering(self):
+        """The nodes still running, how (threads' states), and the tool's last output."""
+        running = [f'{pid} {threads_state(pid)}' for pid in self.nodes if alive(pid)]
+        return f'still running: {running}; its last output: {self.stderr()[-1500:]}'
 
     def stderr(self):
         self.err.flush()
@@ -149,7 +154,7 @@ def test_the_nodes_die_with_graph_up_and_leave_no_file(tool, clock, sig, tmp_pat
     wait_stepping(clock, run)
     took = run.stop_time(sig)
     print(f'graph up, {signal.Signals(sig).name}: its nodes gone in {took} s')
-    assert took is not None and took <= STOP_BOUND_S, [stat(pid) for pid in nodes]
+    assert took is not None and took <= STOP_BOUND_S, run.lingering()
     assert not list(temp.glob('shearpiezo_overrides_*'))
 
 
