@@ -92,7 +92,7 @@ def bounded_teardown(seconds=TEARDOWN_BOUND_S):
     """The block (tearing nodes down) ends within ``seconds`` or the process does. The
     fault handler's watchdog is a thread of its own that needs no GIL, so it acts even
     when the main thread hangs inside the middleware, holding the GIL."""
-    faulthandler.dump_traceback_later(seconds, exit=True)
+    bound_exit(seconds)
     try:
         yield
     finally:

@@ -103,13 +103,17 @@ def wait_until(predicate, timeout, interval=0.05, what='condition'):
     raise TimeoutError(f'{what} not reached within {timeout} s')
 
 
+def _stat_fields(path):
+    """The fields of a /proc stat file after the command name (which may hold spaces)."""
+    return path.read_text().rsplit(')', 1)[1].split()
+
+
 def stat(pid):
     """(state, parent pid) of a process, or None when it is gone."""
     try:
-        text = pathlib.Path(f'/proc/{pid}/stat').read_text()
+        fields = _stat_fields(pathlib.Path(f'/proc/{pid}/stat'))
     except OSError:
         return None
-    fields = text.rsplit(')', 1)[1].split()
     return fields[0], int(fields[1])
 
 
@@ -118,7 +122,7 @@ def threads_state(pid):
     counts = {}
     for task in pathlib.Path(f'/proc/{pid}/task').glob('[0-9]*'):
         try:
-            state = (task / 'stat').read_text().rsplit(')', 1)[1].split()[0]
+            state = _stat_fields(task / 'stat')[0]
             wchan = (task / 'wchan').read_text().strip()
         except OSError:
             continue

@@ -4,7 +4,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -54,31 +53,33 @@ def test_a_stop_signal_held_back_by_deferred_raises_when_the_block_ends(installe
 
 
 def _python(code):
-    """Run ``code`` in a fresh interpreter; (completed process, wall seconds)."""
-    started = time.monotonic()
-    done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+    """Run ``code`` in a fresh interpreter."""
+    return subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                           timeout=60)
-    return done, time.monotonic() - started
 
 
 def test_a_teardown_that_hangs_holding_the_gil_ends_the_process_saying_where():
-    """A hang inside the middleware's C++ keeps the GIL: a Python thread could not act."""
-    done, took = _python(
+    """A hang inside the middleware's C++ keeps the GIL: a Python thread could not act.
+    The hang's own end would exit 0 without a word; the bound's is status 1 and a dump."""
+    done = _python(
         'import ctypes\n'
         'from shearpiezo_ros import signals\n'
         'with signals.bounded_teardown(0.5):\n'
         '    ctypes.PyDLL(None).sleep(30)  # a C call that never lets go of the GIL\n')
     assert done.returncode == 1, done.stderr
-    assert took < 10
     assert 'Timeout' in done.stderr and 'line 4' in done.stderr  # where it hung
 
 
 def test_a_teardown_within_its_bound_leaves_the_process_to_go_on():
-    done, _ = _python(
+    """The process outlives the bound it left: past the moment the bound would have ended
+    it (by the monotonic clock, however slow the machine), it is still there."""
+    done = _python(
         'import time\n'
         'from shearpiezo_ros import signals\n'
+        'armed = time.monotonic()\n'
         'with signals.bounded_teardown(0.3):\n'
         '    pass\n'
-        'time.sleep(0.6)  # an experiment spins its next graph\n'
+        'while time.monotonic() < armed + 0.6:  # an experiment spins its next graph\n'
+        '    time.sleep(0.05)\n'
         'print("went on")\n')
     assert (done.returncode, done.stdout, done.stderr) == (0, 'went on\n', '')
