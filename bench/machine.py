@@ -16,13 +16,14 @@ def isolate_ros():
     os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % SAFE_DOMAIN_IDS))
 
 
-def machine():
-    """CPU model, cores, Python and rclpy versions."""
+def machine(rclpy_version=None):
+    """CPU model, cores, Python and rclpy versions (``rclpy_version``: that of another
+    venv's Python; default this one's)."""
     with open('/proc/cpuinfo') as cpuinfo:
         model = next((line.split(':', 1)[1].strip() for line in cpuinfo
                       if line.startswith('model name')), 'unknown cpu')
     return (f'{model}, {os.cpu_count()} cores, Python {sys.version.split()[0]}, '
-            f'rclpy {importlib.metadata.version("ros-rclpy")}')
+            f'rclpy {rclpy_version or importlib.metadata.version("ros-rclpy")}')
 
 
 def load_average():

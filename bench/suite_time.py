@@ -44,26 +44,48 @@ def cpu_floor_s(trials=3):
     return statistics.median(times)
 
 
-def startup_floor_s(python, trials=5):
-    """Wall seconds of ``python -c 'import rclpy, numpy'`` (median of ``trials``)."""
+def distro_environment():
+    """This process's environment without what its venv's ros-wheels-bootstrapper added: the
+    guard variable and the venv's library directories. Inherited, they make the other
+    distro's Python load this venv's ROS libraries (rclpy's import then fails)."""
+    env = dict(os.environ)
+    env.pop('_ROS_WHEELS_BOOTSTRAP_COMPLETE', None)
+    prefix = os.path.realpath(sys.prefix)
+    kept = [part for part in env.pop('LD_LIBRARY_PATH', '').split(os.pathsep) if part
+            and os.path.commonpath([os.path.realpath(part), prefix]) != prefix]
+    if kept:
+        env['LD_LIBRARY_PATH'] = os.pathsep.join(kept)
+    return env
+
+
+def rclpy_version(python, env):
+    """The version of rclpy that ``python`` imports (that of its venv, not this one's)."""
+    return subprocess.run([python, '-c', 'import importlib.metadata as m; '
+                           'print(m.version("ros-rclpy"))'], env=env, capture_output=True,
+                          text=True, check=True).stdout.strip()
+
+
+def startup_floor_s(python, env=None, trials=5):
+    """Wall seconds of ``python -c 'import rclpy, numpy'`` (median of ``trials``; ``env``:
+    :func:`distro_environment` for another venv's Python, default this one's)."""
     times = []
     for _ in range(trials):
         begin = time.perf_counter()
-        subprocess.run([python, '-c', 'import rclpy, numpy'], check=True)
+        subprocess.run([python, '-c', 'import rclpy, numpy'], env=env, check=True)
         times.append(time.perf_counter() - begin)
     return statistics.median(times)
 
 
-def floors(python):
-    return cpu_floor_s(), startup_floor_s(python)
+def floors(python, env):
+    return cpu_floor_s(), startup_floor_s(python, env)
 
 
-def run_suite(distro, log_path, pytest_args=''):
+def run_suite(distro, env, log_path, pytest_args=''):
     """(exit status, wall s, [(passed, failed, pytest s) per stage]) of `make test`."""
     begin = time.perf_counter()
     with open(log_path, 'w') as log:
         status = subprocess.run(['make', 'test', f'DISTRO={distro}',
-                                 f'PYTEST_ARGS={pytest_args}'], cwd=REPO, stdout=log,
+                                 f'PYTEST_ARGS={pytest_args}'], cwd=REPO, env=env, stdout=log,
                                 stderr=subprocess.STDOUT).returncode
     wall_s = time.perf_counter() - begin
     with open(log_path) as log:
@@ -83,10 +105,12 @@ def main():
     if not os.access(python, os.X_OK):
         parser.error(f'--distro {args.distro}: no {venv} here; run make install '
                      f'DISTRO={args.distro} first')
-    print(f'{machine()}; load {load_average()} at the start')
-    before = floors(python)
-    status, wall_s, stages = run_suite(args.distro, args.log, args.pytest_args)
-    after = floors(python)
+    env = distro_environment()
+    print(f'{machine(rclpy_version(python, env))}; {args.distro}; load {load_average()} '
+          'at the start')
+    before = floors(python, env)
+    status, wall_s, stages = run_suite(args.distro, env, args.log, args.pytest_args)
+    after = floors(python, env)
     print(f'load {load_average()} at the end; make test exit status {status}')
     cpu = statistics.mean((before[0], after[0]))
     startup = statistics.mean((before[1], after[1]))

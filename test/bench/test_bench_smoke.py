@@ -114,17 +114,34 @@ def test_mode_flags_follow_what_graph_up_offers(monkeypatch):
     assert bench_graph.mode_flags(False) == []
 
 
-def suite_time(*args):
-    distro = 'kilted' if sys.prefix.endswith('-kilted') else 'jazzy'
+REPO = BENCH.parent
+VENVS = {'jazzy': '.venv', 'kilted': '.venv-kilted'}
+
+
+def other_distro():
+    """The distro of the other venv, where it is installed (run from this venv's Python,
+    suite_time's Pythons of that venv inherited this one's ROS library path, and failed);
+    else this venv's own."""
+    mine = 'kilted' if sys.prefix.endswith('-kilted') else 'jazzy'
+    other = next(d for d in VENVS if d != mine)
+    return other if (REPO / VENVS[other] / '.installed').exists() else mine
+
+
+def suite_time(distro, *args):
     return subprocess.run([sys.executable, str(BENCH / 'suite_time.py'), '--distro', distro,
                            *args], capture_output=True, text=True, timeout=600)
 
 
 def test_suite_time_runs_both_stages_of_make_test_and_gives_them_in_floors(tmp_path):
     # one fast file: the live stage then selects nothing, as make test allows
-    run = suite_time('--log', str(tmp_path / 'make.log'),
+    distro = other_distro()
+    run = suite_time(distro, '--log', str(tmp_path / 'make.log'),
                      '--pytest-args', 'test/shearpiezo_ros/test_claims.py')
     assert run.returncode == 0, run.stdout + run.stderr
+    version = subprocess.run([str(REPO / VENVS[distro] / 'bin' / 'python'), '-c',
+                              'import importlib.metadata as m; print(m.version("ros-rclpy"))'],
+                             capture_output=True, text=True).stdout.strip()
+    assert f'rclpy {version}; {distro};' in run.stdout, run.stdout  # that venv's, named
     assert re.search(r'CPU floor [\d.]+ s before, [\d.]+ s after; start-up floor [\d.]+ s '
                      r'before, [\d.]+ s after', run.stdout), run.stdout
     assert re.search(r'make check: 3 passed, 0 failed in [\d.]+ s = [\d.]+ CPU floors',
