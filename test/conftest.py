@@ -34,7 +34,6 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ['ROS_DOMAIN_ID'] = str(next(_DOMAINS))
 
 import pathlib  # noqa: E402  (the environment must be set before anything loads rclpy)
-import signal  # noqa: E402
 import sys  # noqa: E402
 
 import pytest  # noqa: E402
@@ -71,7 +70,7 @@ def pytest_sessionfinish(session, exitstatus):
 # executable and no live graph; the live tier (`-m live`) the rest. Each stage collects only
 # its own directories (collecting is ~7 s of imports per worker).
 LIVE_DIRECTORIES = ('system', 'package', 'bench')
-LIVE_FIXTURES = {'processes', 'probe_node', 'module_probe_node'}
+LIVE_FIXTURES = {'processes', 'probe_node'}
 _TIER_OF_MARKEXPR = {'live': True, 'not live': False}
 
 
@@ -139,48 +138,10 @@ def ros_domain():
     return os.environ['ROS_DOMAIN_ID']
 
 
-# Modules whose graph outlives a test (a module-scoped fixture on module_probe_node): they
-# keep their domain to the end.
-_DOMAIN_KEEPERS = set()
-
-
-@pytest.fixture(autouse=True)
-def domain_after_a_kill(request, monkeypatch):
-    """A live test that SIGKILLs or SIGSTOPs a process leaves the file's domain behind: the
-    file's next tests get a new one. A participant that takes a killed one's shared-memory
-    port may hear nothing (the Fast DDS defect in README.md): seen after a test that killed
-    the recorder, when the next test's recorder and graph never matched."""
-    if not request.node.get_closest_marker('live'):
-        yield
-        return
-    sent = []
-
-    def noting(send):
-        def send_noted(pid, sig):
-            send(pid, sig)  # ProcessLookupError (nothing left to kill) is not a kill
-            if sig in (signal.SIGKILL, signal.SIGSTOP):
-                sent.append(sig)
-        return send_noted
-    monkeypatch.setattr(os, 'kill', noting(os.kill))
-    monkeypatch.setattr(os, 'killpg', noting(os.killpg))
-    yield
-    if sent and request.module.__name__ not in _DOMAIN_KEEPERS:
-        os.environ['ROS_DOMAIN_ID'] = str(next(_DOMAINS))
-
-
-@pytest.fixture
-def probe_node(ros_domain):
-    """An rclpy node in the test process on the test's domain, spun in a background thread
-    (one per domain: the same node for the tests of a file until a kill moves them on)."""
-    from harness import probe
-    return probe.node()
-
-
 @pytest.fixture(scope='module')
-def module_probe_node(request, ros_domain):
-    """The probe for a module-scoped graph; the module keeps its domain from here on."""
+def probe_node(ros_domain):
+    """An rclpy node in the test process on the file's domain, spun in a background thread."""
     from harness import probe
-    _DOMAIN_KEEPERS.add(request.module.__name__)
     return probe.node()
 
 

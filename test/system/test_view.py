@@ -47,12 +47,12 @@ class View:
 
 
 @pytest.fixture(scope='module')
-def rig(tmp_path_factory, module_probe_node):
+def rig(tmp_path_factory, probe_node):
     """The graph, a view of it with the applied voltage at full rate (to see the e-stop's
     ramp), and a probe recording of what the graph published."""
     from harness.processes import ProcessGroup
     group = ProcessGroup(tmp_path_factory.mktemp('view'))
-    recording = Recording(module_probe_node, (topics.TIP_LASER, topics.ACTUATOR_APPLIED))
+    recording = Recording(probe_node, (topics.TIP_LASER, topics.ACTUATOR_APPLIED))
     try:
         group.start('shearpiezo', 'graph', 'up', *NO_LOOK)
         view = View(group, '--topic-rate', f'{topics.ACTUATOR_APPLIED.name}=0')
