@@ -32,6 +32,11 @@ def count(summary, word):
     return int(found[1]) if found else 0
 
 
+def venv_dir(distro):
+    """The venv that `make install DISTRO=distro` creates (Makefile: VENV)."""
+    return '.venv' if distro == 'jazzy' else f'.venv-{distro}'
+
+
 def cpu_floor_s(trials=3):
     """Seconds of a fixed Python arithmetic loop on one core (median of ``trials``)."""
     times = []
@@ -100,7 +105,7 @@ def main():
     parser.add_argument('--log', default='suite_time.log', help='make test output')
     parser.add_argument('--pytest-args', default='', help='PYTEST_ARGS for both stages')
     args = parser.parse_args()
-    venv = '.venv' if args.distro == 'jazzy' else f'.venv-{args.distro}'
+    venv = venv_dir(args.distro)
     python = os.path.join(REPO, venv, 'bin', 'python')
     if not os.access(python, os.X_OK):
         parser.error(f'--distro {args.distro}: no {venv} here; run make install '

@@ -15,6 +15,7 @@ BENCH = pathlib.Path(__file__).resolve().parents[2] / 'bench'
 sys.path.insert(0, str(BENCH))
 
 import bench_graph  # noqa: E402  (bench/ is not a package)
+import suite_time as suite_time_script  # noqa: E402
 
 
 def ring(*args):
@@ -115,7 +116,6 @@ def test_mode_flags_follow_what_graph_up_offers(monkeypatch):
 
 
 REPO = BENCH.parent
-VENVS = {'jazzy': '.venv', 'kilted': '.venv-kilted'}
 
 
 def other_distro():
@@ -123,8 +123,8 @@ def other_distro():
     suite_time's Pythons of that venv inherited this one's ROS library path, and failed);
     else this venv's own."""
     mine = 'kilted' if sys.prefix.endswith('-kilted') else 'jazzy'
-    other = next(d for d in VENVS if d != mine)
-    return other if (REPO / VENVS[other] / '.installed').exists() else mine
+    other = 'jazzy' if mine == 'kilted' else 'kilted'
+    return other if (REPO / suite_time_script.venv_dir(other) / '.installed').exists() else mine
 
 
 def suite_time(distro, *args):
@@ -138,7 +138,8 @@ def test_suite_time_runs_both_stages_of_make_test_and_gives_them_in_floors(tmp_p
     run = suite_time(distro, '--log', str(tmp_path / 'make.log'),
                      '--pytest-args', 'test/shearpiezo_ros/test_claims.py')
     assert run.returncode == 0, run.stdout + run.stderr
-    version = subprocess.run([str(REPO / VENVS[distro] / 'bin' / 'python'), '-c',
+    python = REPO / suite_time_script.venv_dir(distro) / 'bin' / 'python'
+    version = subprocess.run([str(python), '-c',
                               'import importlib.metadata as m; print(m.version("ros-rclpy"))'],
                              capture_output=True, text=True).stdout.strip()
     assert f'rclpy {version}; {distro};' in run.stdout, run.stdout  # that venv's, named

@@ -72,14 +72,13 @@ def test_a_teardown_that_hangs_holding_the_gil_ends_the_process_saying_where():
 
 def test_a_teardown_within_its_bound_leaves_the_process_to_go_on():
     """The process outlives the bound it left: past the moment the bound would have ended
-    it (by the monotonic clock, however slow the machine), it is still there."""
+    it (read on the monotonic clock once the bound is armed, so a slow start cannot move
+    that moment past the wait), it is still there."""
     done = _python(
         'import time\n'
         'from shearpiezo_ros import signals\n'
-        'armed = time.monotonic()\n'
         'with signals.bounded_teardown(0.3):\n'
-        '    pass\n'
-        'while time.monotonic() < armed + 0.6:  # an experiment spins its next graph\n'
-        '    time.sleep(0.05)\n'
+        '    ends = time.monotonic() + 0.3  # the latest the bound would end the process\n'
+        'time.sleep(max(0.0, ends + 0.3 - time.monotonic()))  # the next graph spins\n'
         'print("went on")\n')
     assert (done.returncode, done.stdout, done.stderr) == (0, 'went on\n', '')
