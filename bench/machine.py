@@ -3,6 +3,11 @@ import importlib.metadata
 import os
 import sys
 
+# The package's stop handling for the bench scripts, from any Python: the installed package
+# where there is one, else this source tree's (shearpiezo_ros.signals needs only the stdlib).
+sys.path.append(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from shearpiezo_ros import signals  # noqa: E402
+
 
 # ROS 2 on Linux: domain ids up to 101 keep every DDS port (7400 + 250 * id + ...) below the
 # ephemeral range (32768-60999), where a socket of any process may already hold it.
@@ -28,3 +33,17 @@ def machine(rclpy_version=None):
 
 def load_average():
     return ' '.join(f'{x:.2f}' for x in os.getloadavg())
+
+
+def run(main):
+    """Exit with ``main()``'s status; a stop signal (Ctrl-C) ends the script with one line
+    naming it and status 128 + N, never a KeyboardInterrupt traceback."""
+    previous = signals.install()
+    try:
+        status = main()
+    except signals.Stopped as stopped:
+        print(f'{os.path.basename(sys.argv[0])}: {stopped.said}', file=sys.stderr)
+        status = stopped.exit_code
+    finally:
+        signals.restore(previous)
+    sys.exit(status)

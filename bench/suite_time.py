@@ -15,15 +15,17 @@ or slow; the issue's targets are 8 min per distro and 60 s for `make check`.
 import argparse
 import os
 import re
+import signal
 import statistics
 import subprocess
 import sys
 import time
 
-from machine import load_average, machine  # bench/ is this script's directory
+from machine import load_average, machine, run, signals  # bench/ is this script's directory
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CPU_ITERATIONS = 20_000_000
+STOP_BOUND_S = 60.0
 SUMMARY = re.compile(r'^=+ (.*) in ([\d.]+)s', re.MULTILINE)  # pytest's last line
 
 
@@ -89,14 +91,33 @@ def run_suite(distro, env, log_path, pytest_args=''):
     """(exit status, wall s, [(passed, failed, pytest s) per stage]) of `make test`."""
     begin = time.perf_counter()
     with open(log_path, 'w') as log:
-        status = subprocess.run(['make', 'test', f'DISTRO={distro}',
+        # a session of its own: a stop of this script reaches make and pytest once, from here
+        make = subprocess.Popen(['make', 'test', f'DISTRO={distro}',
                                  f'PYTEST_ARGS={pytest_args}'], cwd=REPO, env=env, stdout=log,
-                                stderr=subprocess.STDOUT).returncode
+                                stderr=subprocess.STDOUT, start_new_session=True)
+        try:
+            status = make.wait()
+        except signals.Stopped as stopped:
+            stop_suite(make, stopped.signum)
+            raise
     wall_s = time.perf_counter() - begin
     with open(log_path) as log:
         stages = [(count(m[1], 'passed'), count(m[1], 'failed') + count(m[1], 'error'),
                    float(m[2])) for m in SUMMARY.finditer(log.read())]
     return status, wall_s, stages
+
+
+def stop_suite(make, signum):
+    """Hand ``signum`` to `make test` and everything it started; kill what is left after
+    STOP_BOUND_S (pytest tears its live graphs down first)."""
+    try:
+        os.killpg(make.pid, signum)
+        make.wait(STOP_BOUND_S)
+    except subprocess.TimeoutExpired:
+        os.killpg(make.pid, signal.SIGKILL)
+        make.wait()
+    except ProcessLookupError:  # make had ended already
+        make.wait()
 
 
 def main():
@@ -134,4 +155,4 @@ def main():
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    run(main)

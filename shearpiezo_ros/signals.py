@@ -50,6 +50,11 @@ class Stopped(BaseException):
         """The shell's convention for "ended by signal N": 128 + N."""
         return 128 + self.signum
 
+    @property
+    def said(self):
+        """How a tool says it stopped: 'interrupted' (Ctrl-C), else 'stopped by SIGTERM'."""
+        return 'interrupted' if self.signum == signal.SIGINT else f'stopped by {self}'
+
 
 def _raise_stopped(signum, _frame):
     # Once: a second stop (graph up closes the go pipe, then the kernel sends the

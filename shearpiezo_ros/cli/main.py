@@ -81,8 +81,7 @@ def run_command(parser_of, argv, prog):
         print(f'{prog}: error: {error}', file=sys.stderr)
         return 2
     except signals.Stopped as stopped:
-        word = 'interrupted' if stopped.signum == signal.SIGINT else f'stopped by {stopped}'
-        print(f'{prog}: {word}', file=sys.stderr)
+        print(f'{prog}: {stopped.said}', file=sys.stderr)
         return stopped.exit_code
     except BrokenPipeError:
         # Whoever read stdout has gone (`| head`): stop quietly with the status of a Unix

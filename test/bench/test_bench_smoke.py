@@ -3,8 +3,10 @@
 Only that it completes and reports is asserted here, never a rate or a timing target
 (those are printed by ``make bench``).
 """
+import os
 import pathlib
 import re
+import signal
 import subprocess
 import sys
 
@@ -13,6 +15,7 @@ import yaml
 
 BENCH = pathlib.Path(__file__).resolve().parents[2] / 'bench'
 sys.path.insert(0, str(BENCH))
+from harness.processes import group_members, wait_until  # noqa: E402
 
 import bench_graph  # noqa: E402  (bench/ is not a package)
 import suite_time as suite_time_script  # noqa: E402
@@ -148,6 +151,50 @@ def test_suite_time_runs_both_stages_of_make_test_and_gives_them_in_floors(tmp_p
     assert re.search(r'make check: 3 passed, 0 failed in [\d.]+ s = [\d.]+ CPU floors',
                      run.stdout), run.stdout
     assert re.search(r'make test: [\d.]+ s of pytest .* target 480 s', run.stdout), run.stdout
+
+
+# A test for suite_time's make stage that holds it there: it says it runs (with its process
+# group, make's) and waits for a file nobody writes.
+HOLDING_TEST = '''import os, pathlib, time
+def test_holds():
+    pathlib.Path({started!r}).write_text(str(os.getpgid(0)))
+    while True:
+        time.sleep(0.05)
+'''
+
+
+def interrupted(run, condition, what):
+    """(exit status, stderr) of ``run`` given SIGINT (Ctrl-C) once ``condition()`` holds."""
+    wait_until(condition, 120, what=what)
+    os.killpg(run.pid, signal.SIGINT)
+    _, err = run.communicate(timeout=120)
+    return run.returncode, err
+
+
+@pytest.mark.parametrize('stage', ['floors', 'make test'])
+def test_suite_time_stops_on_ctrl_c_in_one_line_with_make_test_and_its_processes(
+        tmp_path, stage):
+    started = tmp_path / 'started'
+    holding = tmp_path / 'test_holding.py'
+    holding.write_text(HOLDING_TEST.format(started=str(started)))
+    out = tmp_path / 'out'
+    with open(out, 'w') as stdout:
+        run = subprocess.Popen([sys.executable, str(BENCH / 'suite_time.py'), '--log',
+                                str(tmp_path / 'make.log'), '--pytest-args', str(holding)],
+                               stdout=stdout, stderr=subprocess.PIPE, text=True,
+                               start_new_session=True,
+                               env={**os.environ, 'PYTHONUNBUFFERED': '1'})
+    if stage == 'floors':  # its header is printed, then the floors are measured
+        status, err = interrupted(run, lambda: 'at the start' in out.read_text(),
+                                  'the header of suite_time')
+    else:
+        status, err = interrupted(run, lambda: started.exists() and started.read_text(),
+                                  'a test of the make stage running')
+        make_group = int(started.read_text())
+        assert make_group != run.pid  # make had a session of its own, so it got SIGINT from
+        assert group_members(make_group) == []  # suite_time, and nothing of it is left
+        assert 'Interrupt' in (tmp_path / 'make.log').read_text()
+    assert (status, err) == (128 + signal.SIGINT, 'suite_time.py: interrupted\n')
 
 
 def test_suite_time_refuses_a_distro_without_its_venv_in_one_line():

@@ -137,14 +137,28 @@ def alive(pid):
     return s is not None and s[0] not in 'ZX'
 
 
-def children(pid):
-    """The live child processes of ``pid``."""
+def _live_with(field, value):
+    """The live processes whose /proc stat field ``field`` (0: state, 1: parent, 2: process
+    group) is ``value``."""
     found = []
     for path in pathlib.Path('/proc').glob('[0-9]*'):
-        s = stat(int(path.name))
-        if s and s[1] == pid and s[0] not in 'ZX':
+        try:
+            fields = _stat_fields(path / 'stat')
+        except OSError:
+            continue
+        if int(fields[field]) == value and fields[0] not in 'ZX':
             found.append(int(path.name))
     return found
+
+
+def children(pid):
+    """The live child processes of ``pid``."""
+    return _live_with(1, pid)
+
+
+def group_members(pgid):
+    """The live processes of process group ``pgid``."""
+    return _live_with(2, pgid)
 
 
 def rig_node_children(pid):
