@@ -25,7 +25,7 @@ import time
 import numpy as np
 import yaml
 
-from machine import isolate_ros  # bench/ is this script's directory
+from machine import isolate_ros, run  # bench/ is this script's directory
 
 isolate_ros()
 
@@ -266,4 +266,4 @@ def main():
 
 
 if __name__ == '__main__':
-    main()
+    run(main)

@@ -20,7 +20,7 @@ import sys
 import tempfile
 import time
 
-from machine import isolate_ros, load_average, machine  # bench/ is this script's directory
+from machine import isolate_ros, load_average, machine, run  # bench/ is this script's directory
 
 isolate_ros()
 
@@ -116,4 +116,4 @@ def main(argv=None):
 
 
 if __name__ == '__main__':
-    main()
+    run(main)

@@ -30,7 +30,7 @@ import sys
 import threading
 import time
 
-from machine import isolate_ros, load_average, machine  # bench/ is this script's directory
+from machine import isolate_ros, load_average, machine, run  # bench/ is this script's directory
 
 isolate_ros()
 
@@ -338,4 +338,4 @@ def main(argv=None):
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    run(main)

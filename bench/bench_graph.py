@@ -32,7 +32,7 @@ import tempfile
 import time
 from dataclasses import dataclass
 
-from machine import isolate_ros, load_average, machine  # bench/ is this script's directory
+from machine import isolate_ros, load_average, machine, run  # bench/ is this script's directory
 
 isolate_ros()
 
@@ -304,4 +304,4 @@ def main(argv=None):
 
 
 if __name__ == '__main__':
-    main()
+    run(main)

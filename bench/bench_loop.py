@@ -23,7 +23,7 @@ import time
 
 import yaml
 from bench_pacing import run_loop
-from machine import load_average, machine  # bench/ is this script's directory
+from machine import load_average, machine, run  # bench/ is this script's directory
 
 from shearpiezo_ros import paths
 
@@ -159,4 +159,4 @@ def main(argv=None):
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    run(main)

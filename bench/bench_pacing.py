@@ -22,7 +22,7 @@ import statistics
 import sys
 import time
 
-from machine import load_average, machine  # bench/ is this script's directory
+from machine import load_average, machine, run  # bench/ is this script's directory
 
 from shearpiezo_ros.rig import pacing, scheduling
 
@@ -197,4 +197,4 @@ def main(argv=None):
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    run(main)
