@@ -8,11 +8,11 @@ BIN := $(VENV)/bin
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 SOURCES := $(shell git ls-files -co --exclude-standard -- setup.py setup.cfg package.xml 'shearpiezo_ros/*' 'sim_node/*' 'config/*' 2>/dev/null)
 
-# Parallel test workers (pytest-xdist); each gets a ROS domain of its own (test/conftest.py).
-# Two: three on these two cores took the live tier from about 520 to 413-449 s, but three
-# fresh-clone runs of .ci/run on three each failed on a participant that heard nothing (the
-# Fast DDS defect in README.md, which load makes likelier).
-TEST_WORKERS ?= 2
+# Parallel test workers (pytest-xdist); each test file gets a ROS domain and a /dev/shm of its
+# own (test/conftest.py). Three on these two cores: the live tier in about 450 s against 520
+# on two. Three had failed on participants that heard nothing until the files' /dev/shm were
+# their own: Fast DDS numbers its shared-memory ports across all domains (README.md).
+TEST_WORKERS ?= 3
 
 .PHONY: demo test check install lock bench clean
 

@@ -131,11 +131,21 @@ def processes(tmp_path):
 
 @pytest.fixture(scope='module', autouse=True)
 def ros_domain():
-    """A ROS domain of its own for each test file, so that what one file leaves on DDS stays
-    there: seen under load, a worker's probe stopped hearing every node started after some
-    test, and every later test of that worker failed, in other files too."""
+    """A ROS domain and a /dev/shm of their own for each test file, so that what one file
+    leaves on DDS stays there: seen under load, a worker's probe stopped hearing every node
+    started after some test, and every later test of that worker failed, in other files too.
+    Fast DDS's shared-memory ports are not per domain (harness.fastdds_shm); where this
+    process may not mount (not root), the files share the machine's /dev/shm."""
+    from harness import probe
+    probe.shutdown()  # the last file's, before its /dev/shm is detached
+    if 'shm' not in _ISOLATION:
+        _ISOLATION['shm'] = fastdds_shm.private_namespace()
+    fastdds_shm.fresh()
     os.environ['ROS_DOMAIN_ID'] = str(next(_DOMAINS))
     return os.environ['ROS_DOMAIN_ID']
+
+
+_ISOLATION = {}  # 'shm': whether this process's test files each get a /dev/shm
 
 
 @pytest.fixture(scope='module')

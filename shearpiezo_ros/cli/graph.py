@@ -2,7 +2,7 @@
 
 Separate processes run the installed executables exactly as ``ros2 run`` would; with
 ``--composed`` all nodes share one process and one executor. Ctrl-C (SIGINT), SIGTERM and
-SIGHUP stop everything within 2 s; the nodes die with ``graph up`` however it dies (the
+SIGHUP stop everything (within a second, or the nodes' own teardown bound); the nodes die with ``graph up`` however it dies (the
 parent-death signal); a second graph on the same ROS domain is refused.
 """
 import argparse
@@ -17,7 +17,10 @@ from shearpiezo_ros import claims, params_files, paths, signals
 from shearpiezo_ros.cli import discovery_check
 from shearpiezo_ros.params_files import NODE_NAMES
 
-STOP_TIMEOUT_S = 1.5  # SIGTERM -> clean exit of every node, then SIGKILL
+# SIGTERM -> the clean exit of every node, then SIGKILL. A node ends a teardown that hangs
+# itself, saying where (signals.TEARDOWN_BOUND_S): a SIGKILL before that would only cut
+# short a node that a loaded machine made slow (seen: 1.5 s, at load 8.5 on two cores).
+STOP_TIMEOUT_S = signals.TEARDOWN_BOUND_S + 1.0
 PROG = 'shearpiezo graph'
 
 
@@ -129,7 +132,7 @@ class DiscoveryCheck:
         refuse_beside([name for name in out.split() if name in NODE_NAMES])  # DDS logs there
 
     def stop(self):
-        """End the look if a stop cut it short (SIGTERM, then SIGKILL after 1.5 s)."""
+        """End the look if a stop cut it short (SIGTERM, then SIGKILL past STOP_TIMEOUT_S)."""
         if self.proc.poll() is None:
             stop_all({'the discovery check': self.proc})
         self.proc.communicate()
