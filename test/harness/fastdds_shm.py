@@ -40,7 +40,8 @@ def remove_new(before):
 # in /dev/shm, whatever their ROS domain: a domain of its own per test file does not keep two
 # files (on two workers at once, or one after another) off each other's ports. Seen in the
 # suite: a `shearpiezo param` process printed "Failed init_port fastrtps_port7002:
-# open_and_lock_file failed", and long-lived nodes stopped answering new processes.
+# open_and_lock_file failed"; in another run a long-lived node answered no new process for
+# 50 s, which such a port fits (not shown).
 _CLONE_NEWNS = 0x00020000
 _MS_REC, _MS_PRIVATE = 0x4000, 1 << 18
 _MNT_DETACH = 2
