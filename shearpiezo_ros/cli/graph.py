@@ -2,8 +2,9 @@
 
 Separate processes run the installed executables exactly as ``ros2 run`` would; with
 ``--composed`` all nodes share one process and one executor. Ctrl-C (SIGINT), SIGTERM and
-SIGHUP stop everything (within a second, or the nodes' own teardown bound); the nodes die with ``graph up`` however it dies (the
-parent-death signal); a second graph on the same ROS domain is refused.
+SIGHUP stop everything cleanly (a node is killed only past its own teardown bound); the nodes
+die with ``graph up`` however it dies (the parent-death signal); a second graph on the same
+ROS domain is refused.
 """
 import argparse
 import math

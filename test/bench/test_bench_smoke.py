@@ -154,12 +154,12 @@ def test_suite_time_runs_both_stages_of_make_test_and_gives_them_in_floors(tmp_p
 
 
 # A test for suite_time's make stage that holds it there: it says it runs (with its process
-# group, make's) and waits for a file nobody writes.
-HOLDING_TEST = '''import os, pathlib, time
+# group, make's), then waits for a signal (the Ctrl-C that the test sends).
+HOLDING_TEST = '''import os, pathlib, signal
 def test_holds():
     pathlib.Path({started!r}).write_text(str(os.getpgid(0)))
     while True:
-        time.sleep(0.05)
+        signal.pause()
 '''
 
 
