@@ -11,6 +11,7 @@ or slow; the issue's targets are 8 min per distro and 60 s for `make check`.
     python bench/suite_time.py [--distro jazzy|kilted] [--log FILE] [--pytest-args ARGS]
 
 ``--pytest-args`` hands ARGS to both stages (``make test PYTEST_ARGS=...``), to time a part.
+BENCH_QUICK=1 (a smoke run): each floor once, not the median of 3 and 5 trials.
 """
 import argparse
 import os
@@ -84,6 +85,8 @@ def startup_floor_s(python, env=None, trials=5):
 
 
 def floors(python, env):
+    if os.environ.get('BENCH_QUICK'):
+        return cpu_floor_s(trials=1), startup_floor_s(python, env, trials=1)
     return cpu_floor_s(), startup_floor_s(python, env)
 
 

@@ -236,9 +236,10 @@ def _fmt(values, unit=''):
 
 @_run
 def _modes(args):
-    from sim_node.model import plots, report
     _check_plot_dir(args)
-    rep = report.modes_report(_load(args), args.n_modes)
+    cfg = _load(args)
+    from sim_node.model import plots, report  # scipy's import: after the cheap checks
+    rep = report.modes_report(cfg, args.n_modes)
     if args.plot:
         plots.mode_shapes(rep, args.plot)
     _emit(args, rep, f"frequencies: {_fmt(rep['frequencies_hz'], ' Hz')}")
@@ -247,12 +248,13 @@ def _modes(args):
 
 @_run
 def _shear_strain(args):
-    from sim_node.model import plots, report
     if args.reference_mode > args.n_modes:
         raise ValueError(f'--reference-mode {args.reference_mode} must be one of the '
                          f'--n-modes {args.n_modes} modes (1..{args.n_modes})')
     _check_plot_dir(args)
-    rep = report.shear_strain_report(_load(args), args.n_modes, args.reference_mode)
+    cfg = _load(args)
+    from sim_node.model import plots, report
+    rep = report.shear_strain_report(cfg, args.n_modes, args.reference_mode)
     if args.plot:
         plots.shear_strain(rep, args.plot)
     text = '\n'.join(f'mode {m}: max |S| at x = {x * 1e3:.1f} mm'
@@ -263,9 +265,10 @@ def _shear_strain(args):
 
 @_run
 def _emcc(args):
-    from sim_node.model import plots, report
     _check_plot_dir(args)
-    rep = report.emcc_report(_load(args), args.n_modes, args.positions, args.workers)
+    cfg = _load(args)
+    from sim_node.model import plots, report
+    rep = report.emcc_report(cfg, args.n_modes, args.positions, args.workers)
     if args.plot:
         plots.emcc(rep, args.plot)
     text = '\n'.join(f"mode {m}: max K^2 = {max(rep['k2'][m]):.3g} at x = {x * 1e3:.1f} mm; "
@@ -277,13 +280,14 @@ def _emcc(args):
 
 @_run
 def _frf(args):
-    from sim_node.model import plots, report
     if args.fmin >= args.fmax:
         raise ValueError(f'--fmin {args.fmin:g} Hz must be below --fmax {args.fmax:g} Hz')
     if args.points > MAX_POINTS:
         raise ValueError(f'--points must be at most {MAX_POINTS}, got {args.points}')
     _check_plot_dir(args)
-    rep = report.frf_report(_load(args), args.fmin, args.fmax, args.points, args.n_modes)
+    cfg = _load(args)
+    from sim_node.model import plots, report
+    rep = report.frf_report(cfg, args.fmin, args.fmax, args.points, args.n_modes)
     if args.plot:
         plots.bode(rep, args.plot)
     err = rep['reduction_error']
@@ -297,10 +301,11 @@ def _frf(args):
 
 @_run
 def _reduce(args):
-    from sim_node.model import config, model_file, reduce, report
+    from sim_node.model import config
     cfg_file = _config_file(args, CALIBRATED)
     out = _output_path(args.output, pathlib.Path(cfg_file).parent / MODEL)
     cfg = config.load(cfg_file)
+    from sim_node.model import model_file, reduce, report
     rm = reduce.reduce(cfg, args.n_modes)
     model_file.save_reduced_model(out, rm)
     rep = report.reduce_report(rm, cfg, out)
@@ -352,13 +357,14 @@ def _calibration_request(args):
 @_run
 def _calibrate(args):
     """Fit, then write the calibrated config (no plots)."""
-    from sim_node.model import calibrate, config
+    from sim_node.model import config
     src = pathlib.Path(_config_file(args, PRINTED))
     fit, targets, adopted, zeta = _calibration_request(args)
     out = _output_path(args.output, src.parent / CALIBRATED)
     text = config.read_text(src)
     source = config.loads(text, name=src.name)   # the source itself must be a valid config
     data = config.parse(text, src.name)
+    from sim_node.model import calibrate  # scipy.optimize's import: after the cheap checks
     for key, value in adopted.items():
         calibrate.set_dotted(data, key, value)
     if zeta is not None:

@@ -131,8 +131,10 @@ def other_distro():
 
 
 def suite_time(distro, *args):
+    """suite_time's smoke run: each floor measured once (BENCH_QUICK=1)."""
     return subprocess.run([sys.executable, str(BENCH / 'suite_time.py'), '--distro', distro,
-                           *args], capture_output=True, text=True, timeout=600)
+                           *args], capture_output=True, text=True, timeout=600,
+                          env={**os.environ, 'BENCH_QUICK': '1'})
 
 
 def test_suite_time_runs_both_stages_of_make_test_and_gives_them_in_floors(tmp_path):
@@ -182,8 +184,10 @@ def test_suite_time_stops_on_ctrl_c_in_one_line_with_make_test_and_its_processes
         run = subprocess.Popen([sys.executable, str(BENCH / 'suite_time.py'), '--log',
                                 str(tmp_path / 'make.log'), '--pytest-args', str(holding)],
                                stdout=stdout, stderr=subprocess.PIPE, text=True,
-                               start_new_session=True,
-                               env={**os.environ, 'PYTHONUNBUFFERED': '1'})
+                               start_new_session=True, env={
+                                   **os.environ, 'PYTHONUNBUFFERED': '1',
+                                   # the floors stage at its full length, to be stopped in
+                                   **({} if stage == 'floors' else {'BENCH_QUICK': '1'})})
     if stage == 'floors':  # its header is printed, then the floors are measured
         status, err = interrupted(run, lambda: 'at the start' in out.read_text(),
                                   'the header of suite_time')

@@ -1,6 +1,7 @@
 """Start the rig graph as separate processes from the installed executables."""
 from harness.processes import wait_until
 from shearpiezo_ros import params_files, paths, topics
+from shearpiezo_ros.cli import graph
 from shearpiezo_ros.param_client import ParameterClient
 
 RIG_NODES = ('actuator_driver', 'ppf_controller', 'sensor_acquisition', 'tip_laser')
@@ -10,6 +11,12 @@ RIG_NODES = ('actuator_driver', 'ppf_controller', 'sensor_acquisition', 'tip_las
 # look is tested where it is the subject (test_stopping, an interrupted start-up in
 # test_graph_cli) and the README's commands run as written.
 NO_LOOK = ('--discovery-wait', '0')
+# What the README promises for a stop: every node gone within graph up's SIGKILL bound, which
+# lies past the nodes' own teardown bound, and a second for the kill. The tests also assert
+# a clean end (exit status, nothing killed); how fast a stop is on an idle machine is a
+# figure of bench/bench_discovery.py (0.2-0.5 s), not a target: beside a busy loop, on three
+# test workers, graph up's five nodes took 5.1 s to end cleanly.
+STOP_BOUND_S = graph.STOP_TIMEOUT_S + 1.0
 
 
 def ros_args(params_file, node, overrides, directory):

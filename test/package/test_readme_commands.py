@@ -25,6 +25,7 @@ import time
 import pytest
 
 from harness.commands import run_as_typed, user_environment
+from harness.graph import STOP_BOUND_S
 from harness.processes import wait_until
 from shearpiezo_ros.params_files import NODE_NAMES
 
@@ -62,7 +63,7 @@ class WithGraph(Run):
 
 
 class Background:
-    """Long-running: started, seen working, stopped by SIGINT within 2 s with exit 0."""
+    """Long-running: started, seen working, stopped by SIGINT with exit 0 within STOP_BOUND_S."""
 
     def __init__(self, bad, ready):
         self.bad, self.ready = bad, ready
@@ -279,7 +280,7 @@ def test_readme_background_command_stops_on_ctrl_c(command, scratch):
         wait_until(lambda: spec.ready(env, scratch) or proc.poll() is not None, 120,
                    interval=0.5, what=f'{command!r} working')
         assert proc.poll() is None, proc.communicate()
-        code, took = stop_within(proc, 2.0)
+        code, _ = stop_within(proc, STOP_BOUND_S)
         assert code == 0, f'{command!r} exit {code} after SIGINT: {proc.communicate()}'
         wait_until(lambda: not descendants_alive(proc.pid), 2.0, what='its children gone')
     finally:
@@ -304,7 +305,7 @@ def test_readme_graph_session_as_written(scratch):
                 assert_one_line_error(result, command)
             if spec.expect_out:
                 assert re.search(spec.expect_out, result.stdout), (command, result.stdout)
-        code, _ = stop_within(proc, 2.0)
+        code, _ = stop_within(proc, STOP_BOUND_S)
         assert code == 0, proc.communicate()
     finally:
         if proc.poll() is None:

@@ -14,18 +14,12 @@ import time
 
 import pytest
 
+from harness.graph import STOP_BOUND_S
 from harness.processes import alive, children, rig_node_children, threads_state, wait_until
 from shearpiezo_ros import topics
-from shearpiezo_ros.cli import graph
 from shearpiezo_ros.param_client import ParameterClient
 
 SHEARPIEZO = os.path.join(os.path.dirname(sys.executable), 'shearpiezo')
-# What the README promises for a stop: every node gone within graph up's SIGKILL bound, which
-# lies past the nodes' own teardown bound, and a second for the kill. Each test also asserts
-# a clean end (its exit status, nothing killed); how fast a stop is on an idle machine is a
-# figure of bench/bench_discovery.py, not a target here: beside a busy loop, on three test
-# workers, graph up's five nodes took 5.1 s to end cleanly.
-STOP_BOUND_S = graph.STOP_TIMEOUT_S + 1.0
 START_TIMEOUT_S = 120.0  # a loaded 2-core machine starts five Python processes slowly
 
 
