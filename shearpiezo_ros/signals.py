@@ -19,6 +19,7 @@ import ctypes
 import faulthandler
 import os
 import signal
+import threading
 
 from shearpiezo_ros import dds_profile
 
@@ -73,6 +74,46 @@ def install(handler=_raise_stopped):
 def restore(previous):
     for sig, handler in previous.items():
         signal.signal(sig, handler)
+
+
+class CompleteOnSignal:
+    """Until :meth:`restore`, a stop signal notes its number in ``stops`` and completes
+    ``future`` (the rclpy Future that a spin waits on), from a thread of its own.
+
+    Not from the handler: a handler runs on the main thread between two bytecodes, also
+    inside the future's own lock (not reentrant), which every spin slice takes to add and
+    remove its done callback. set_result there waited for that lock for good: a sim_node
+    stopped at that instant never stopped, and a driver would hold its voltage. The
+    handler takes no lock: it appends to a list and writes a byte to a pipe.
+    """
+
+    def __init__(self, future, stops):
+        self._future, self._stops = future, stops
+        self._read_fd, self._write_fd = os.pipe()
+        os.set_blocking(self._write_fd, False)
+        self._completer = threading.Thread(target=self._complete, name='stop-signal',
+                                           daemon=True)
+        self._completer.start()
+        self._previous = install(self._handler)
+
+    def _handler(self, signum, _frame):
+        self._stops.append(signum)
+        try:
+            os.write(self._write_fd, b'\0')
+        except BlockingIOError:  # the pipe is full of earlier stops: one is enough
+            pass
+
+    def _complete(self):
+        while os.read(self._read_fd, 1):  # b'' once restore() has closed the write end
+            if not self._future.done():
+                self._future.set_result(True)
+        os.close(self._read_fd)
+
+    def restore(self):
+        """The handlers in force before; the thread ends."""
+        restore(self._previous)
+        os.close(self._write_fd)
+        self._completer.join()
 
 
 @contextlib.contextmanager

@@ -315,19 +315,14 @@ def spin_nodes(nodes, executor_kind='events'):
     timeout never returns, so this loop spins in bounded slices (all callbacks of a slice
     run inside the executor, without a Python round trip per callback). A busy lockstep
     graph never lets a slice end on its timeout, though: the signal handler (run between
-    two Python callbacks) therefore completes the future the slice waits for.
+    two Python callbacks) therefore has the future the slice waits for completed
+    (:class:`signals.CompleteOnSignal`).
     """
     finished = Future()
     stop = []
-
-    def on_signal(signum, _frame):
-        stop.append(signum)
-        if not finished.done():
-            finished.set_result(True)
-
     # Before the executor exists: a Stopped raised between its creation and the try below
     # would leave it unshut, its C++ side running at exit.
-    previous = signals.install(on_signal)
+    on_signal = signals.CompleteOnSignal(finished, stop)
     executor = make_executor(executor_kind)
     for node in nodes:
         executor.add_node(node)
@@ -353,7 +348,7 @@ def spin_nodes(nodes, executor_kind='events'):
                   if getattr(node, 'failure', '')]
         wait_until_acknowledged(nodes, STOP_ACK_WAIT_S if stop or failed else min(
             getattr(node, 'finish_ack_wait_s', FINISH_ACK_WAIT_S) for node in nodes))
-        signals.restore(previous)
+        on_signal.restore()
         with signals.bounded_teardown():
             executor.shutdown(timeout_sec=1.0)
             for node in nodes:

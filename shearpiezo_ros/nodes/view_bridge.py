@@ -367,7 +367,7 @@ def spin(streams):
     """Spin the streaming node until a stop signal, one slice at a time (see
     common.spin_nodes), following the clients' subscriptions between slices."""
     stop = Future()
-    previous = signals.install(lambda *_: stop.done() or stop.set_result(True))
+    on_signal = signals.CompleteOnSignal(stop, [])
     executor = make_executor('events')
     executor.add_node(streams.node)
     try:
@@ -376,6 +376,6 @@ def spin(streams):
                 streams.update()
             executor.spin_until_future_complete(stop, timeout_sec=SPIN_SLICE_S)
     finally:
-        signals.restore(previous)
+        on_signal.restore()
         executor.shutdown(timeout_sec=1.0)
 

@@ -82,3 +82,33 @@ def test_a_teardown_within_its_bound_leaves_the_process_to_go_on():
         'time.sleep(max(0.0, ends + 0.3 - time.monotonic()))  # the next graph spins\n'
         'print("went on")\n')
     assert (done.returncode, done.stdout, done.stderr) == (0, 'went on\n', '')
+
+
+# A stop signal while the main thread holds the Future's own lock, as each spin slice does
+# for an instant (add_done_callback, remove_done_callback): the exact moment a sim_node of
+# the suite was stopped at, which then waited for that lock for good (its stack, by gdb:
+# Future.remove_done_callback <- on_signal <- Future.set_result). Two stops, as graph up's
+# SIGINT and the kernel's parent-death SIGTERM come.
+STOP_INSIDE_THE_FUTURES_LOCK = '''
+import os, signal, time
+from rclpy.task import Future
+from shearpiezo_ros import signals
+future, stops = Future(), []
+on_signal = signals.CompleteOnSignal(future, stops)
+with future._lock:
+    os.kill(os.getpid(), signal.SIGINT)
+    os.kill(os.getpid(), signal.SIGTERM)
+    time.sleep(0.1)  # both handlers have run on this thread, the lock still held
+    print('handled', stops, future.done(), flush=True)
+deadline = time.monotonic() + 30
+while not future.done() and time.monotonic() < deadline:
+    time.sleep(0.01)
+on_signal.restore()
+print('completed', future.done(), signal.getsignal(signal.SIGINT) is signal.default_int_handler)
+'''
+
+
+def test_a_stop_inside_the_futures_lock_completes_it_once_the_lock_is_free():
+    done = _python(STOP_INSIDE_THE_FUTURES_LOCK)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout == 'handled [2, 15] False\ncompleted True True\n', done.stdout
