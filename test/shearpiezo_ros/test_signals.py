@@ -94,6 +94,7 @@ import os, signal, time
 from rclpy.task import Future
 from shearpiezo_ros import signals
 future, stops = Future(), []
+before = signal.getsignal(signal.SIGINT)  # ignored where a shell started us in the background
 on_signal = signals.CompleteOnSignal(future, stops)
 with future._lock:
     os.kill(os.getpid(), signal.SIGINT)
@@ -104,7 +105,7 @@ deadline = time.monotonic() + 30
 while not future.done() and time.monotonic() < deadline:
     time.sleep(0.01)
 on_signal.restore()
-print('completed', future.done(), signal.getsignal(signal.SIGINT) is signal.default_int_handler)
+print('completed', future.done(), signal.getsignal(signal.SIGINT) is before)
 '''
 
 
