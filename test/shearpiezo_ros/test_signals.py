@@ -90,20 +90,18 @@ def test_a_teardown_within_its_bound_leaves_the_process_to_go_on():
 # Future.remove_done_callback <- on_signal <- Future.set_result). Two stops, as graph up's
 # SIGINT and the kernel's parent-death SIGTERM come.
 STOP_INSIDE_THE_FUTURES_LOCK = '''
-import os, signal, time
+import signal, threading
 from rclpy.task import Future
 from shearpiezo_ros import signals
-future, stops = Future(), []
+future, stops, completed = Future(), [], threading.Event()
+future.add_done_callback(lambda _: completed.set())
 before = signal.getsignal(signal.SIGINT)  # ignored where a shell started us in the background
 on_signal = signals.CompleteOnSignal(future, stops)
 with future._lock:
-    os.kill(os.getpid(), signal.SIGINT)
-    os.kill(os.getpid(), signal.SIGTERM)
-    time.sleep(0.1)  # both handlers have run on this thread, the lock still held
+    signal.raise_signal(signal.SIGINT)  # to this thread: its handler runs before the next line
+    signal.raise_signal(signal.SIGTERM)
     print('handled', stops, future.done(), flush=True)
-deadline = time.monotonic() + 30
-while not future.done() and time.monotonic() < deadline:
-    time.sleep(0.01)
+completed.wait(30)
 on_signal.restore()
 print('completed', future.done(), signal.getsignal(signal.SIGINT) is before)
 '''
