@@ -98,8 +98,8 @@ class SimNode(RigNode):
             self.subscribe_clock(topics.RECORDER_PROGRESS, self._on_recorded)
             self._watch_timer = self.steady_timer(_watch_period_s(self.timeout_s),
                                                   self._lockstep_watch)
-        else:
-            self.steady_timer(1.0 / v['sample_rate_hz'], self._realtime_tick)
+        else:  # the sample clock starts with the run: waiting, it would poll at its rate
+            self._start_timer = self.steady_timer(START_POLL_S, self._start_realtime)
         self.publish_diagnostics_every(1.0, self._status)
         self.accept_runtime_changes()
 
@@ -240,8 +240,15 @@ class SimNode(RigNode):
         elif not self._held and not self._finishing and waited_s > self.timeout_s:
             self._advance()
 
+    def _start_realtime(self):
+        """Once the graph is ready, sample 0 is out: the sample clock takes over."""
+        if self._start_if_ready():
+            self._start_timer.cancel()
+            self.destroy_timer(self._start_timer)
+            self.steady_timer(1.0 / self.rig.sample_rate_hz, self._realtime_tick)
+
     def _realtime_tick(self):
-        if self._start_if_ready() and not self.finished.done():
+        if not self.finished.done():
             self._advance()
 
     # -- diagnostics -----------------------------------------------------------------
@@ -335,6 +342,9 @@ RECORDER_WINDOW = 10
 # longer than the driver's scan watchdog allows (scan_timeout_s, 5 s by default): a run held
 # past it faults the driver, and a dead recorder would leave the rest of the run uncontrolled.
 RECORDER_PATIENCE_S = 4.0
+# A real-time run checks that its graph is there this often until it starts; checked at the
+# sample rate (2 kHz), a waiting sim_node took a quarter of a core.
+START_POLL_S = 0.01
 
 
 def _watch_period_s(lockstep_timeout_s):
