@@ -13,7 +13,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.validate_namespace import validate_namespace
 from rclpy.validate_node_name import validate_node_name
 
-from shearpiezo_ros import param_values
+from shearpiezo_ros import param_values, tool_node
 
 _TYPE_NAMES = {ParameterType.PARAMETER_BOOL: 'bool',
                ParameterType.PARAMETER_INTEGER: 'integer',
@@ -71,9 +71,7 @@ class ParameterClient:
             # No signal handlers: Ctrl-C is a KeyboardInterrupt the command handles.
             rclpy.init(args=[], context=self._context,
                        signal_handler_options=SignalHandlerOptions.NO)
-            # Hidden (leading '_') and with no services of its own, like ros2cli's node.
-            node = rclpy.create_node(f'_shearpiezo_param_{os.getpid()}', context=self._context,
-                                     start_parameter_services=False, enable_rosout=False)
+            node = tool_node.create(f'_shearpiezo_param_{os.getpid()}', self._context)  # hidden
             self._executor = SingleThreadedExecutor(context=self._context)
             self._executor.add_node(node)
         self.node = node

@@ -22,11 +22,12 @@ def running_rig_nodes(wait_s=WAIT_S):
     """Names of the rig's nodes that DDS discovery finds within ``wait_s`` [s]."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
+
+    from shearpiezo_ros import tool_node
     context = rclpy.Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     try:
-        node = rclpy.create_node('shearpiezo_graph_check', context=context,
-                                 start_parameter_services=False)
+        node = tool_node.create('shearpiezo_graph_check', context)
         deadline = time.monotonic() + wait_s
         found = set()
         while not found and time.monotonic() < deadline:
