@@ -48,18 +48,25 @@ class View:
 
 @pytest.fixture(scope='module')
 def rig(tmp_path_factory, probe_node):
-    """The graph, a view of it with the applied voltage at full rate (to see the e-stop's
-    ramp), and a probe recording of what the graph published."""
+    """The graph and a view of it with the applied voltage at full rate (to see the e-stop's
+    ramp)."""
     from harness.processes import ProcessGroup
     group = ProcessGroup(tmp_path_factory.mktemp('view'))
-    recording = Recording(probe_node, (topics.TIP_LASER, topics.ACTUATOR_APPLIED))
     try:
         group.start('shearpiezo', 'graph', 'up', *NO_LOOK)
-        view = View(group, '--topic-rate', f'{topics.ACTUATOR_APPLIED.name}=0')
-        yield view, recording
+        yield View(group, '--topic-rate', f'{topics.ACTUATOR_APPLIED.name}=0')
     finally:
-        recording.close()
         group.stop_all()
+
+
+@pytest.fixture
+def recording(rig, probe_node):
+    """What the graph publishes, recorded by the probe for one test: in Python, at the
+    lockstep graph's full rate, a recording held through the module took a third of a core
+    from the graph and the other test workers."""
+    recorded = Recording(probe_node, (topics.TIP_LASER, topics.ACTUATOR_APPLIED))
+    yield recorded
+    recorded.close()
 
 
 def parameters(client, names, timeout_s=60):
@@ -75,8 +82,8 @@ def scalars(client, subscription):
     return [cdr.unpack_scalar(data)[:2] for _, data in client.data.get(subscription, [])]
 
 
-def test_channels_carry_the_graphs_samples_as_published(rig):
-    view, recording = rig
+def test_channels_carry_the_graphs_samples_as_published(rig, recording):
+    view = rig
     # The probe matches the graph's publishers late under load (0.8 s of simulated time,
     # when the view had sent all it was waited for before then): compare from its start.
     wait_until(lambda: all(recording.rows.values()), 120, what='the probe recording')
@@ -108,20 +115,22 @@ def test_channels_carry_the_graphs_samples_as_published(rig):
                for _, v in scalars(client, applied))
 
 
-def test_the_laser_is_decimated_to_the_default_rate(rig):
-    view, recording = rig
+def test_the_laser_is_decimated_to_the_default_rate(rig, recording):
+    view = rig
+    laser_rows = recording.rows[topics.TIP_LASER.name]
+    wait_until(lambda: laser_rows, 120, what='the probe recording')  # matched before the view
     with view.client() as client:
         laser = client.subscribe(topics.TIP_LASER.name)
         client.until(lambda: len(client.data.get(laser, [])) > 100, 120, 'laser samples')
         times = [t for t, _ in client.data[laser]]
-    stamps = [s for s, _ in recording.rows[topics.TIP_LASER.name]]
+    stamps = [s for s, _ in laser_rows]
     seconds = (times[-1] - times[0]) * 1e-9
     assert (len(times) - 1) / seconds <= 100 * 1.05 + 1 / seconds, (len(times), seconds)
     assert len(stamps) > len(times)  # the graph published more than went out
 
 
 def test_parameters_get_set_refuse_and_follow_changes_made_elsewhere(rig, probe_node):
-    view, _ = rig
+    view = rig
     with view.client() as client, ParameterClient('/ppf_controller', 20.0,
                                                   node=probe_node) as node:
         parameters(client, [GAIN, '/sim_node.disturbance.mode'])
@@ -148,7 +157,7 @@ def test_parameters_get_set_refuse_and_follow_changes_made_elsewhere(rig, probe_
 
 
 def test_emergency_stop_ramps_the_applied_voltage_to_zero(rig, probe_node):
-    view, _ = rig
+    view = rig
     with view.client() as client:
         applied = client.subscribe(topics.ACTUATOR_APPLIED.name)
         parameters(client, ['/ppf_controller.enabled'])
@@ -181,7 +190,7 @@ def test_emergency_stop_ramps_the_applied_voltage_to_zero(rig, probe_node):
 
 
 def test_a_client_gone_mid_stream_leaves_the_view_serving_the_next(rig):
-    view, _ = rig
+    view = rig
     first = view.client()
     laser = first.subscribe(topics.TIP_LASER.name)
     first.until(lambda: len(first.data.get(laser, [])) > 10, 120, 'laser samples')
