@@ -27,6 +27,7 @@ import pytest
 from harness.commands import run_as_typed, user_environment
 from harness.graph import STOP_BOUND_S
 from harness.processes import wait_until
+from shearpiezo_ros.param_client import ParameterClient, ParameterError
 from shearpiezo_ros.params_files import NODE_NAMES
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
@@ -80,9 +81,16 @@ def graph_ready(env, cwd):
     """Every node of the graph answers a parameter call, so each is built and spinning:
     `graph up`'s start-up, in which a Ctrl-C is an interrupted start (status 130), is over.
     (sim_node alone answering is not that: on a loaded machine another node was still
-    being built.)"""
-    return run_as_typed(' && '.join(f'shearpiezo param get /{name} sample_rate_hz --timeout 5'
-                                    for name in NODE_NAMES), cwd, env, 60).returncode == 0
+    being built.) Asked by the test process's probe node: five `shearpiezo param get`
+    processes took 3 CPU s and seconds in which the graph kept both cores busy."""
+    from harness import probe
+    try:
+        for name in NODE_NAMES:
+            with ParameterClient(f'/{name}', timeout_s=5.0, node=probe.node()) as client:
+                client.get('sample_rate_hz')
+    except ParameterError:
+        return False
+    return True
 
 
 def view_ready(env, cwd):
