@@ -1,5 +1,7 @@
 """RigLoops built from the values the shipped bag (test/data/ppf_gain_step) logged for every
 node: the tests of the loop, its backends and its safety share them."""
+import copy
+import functools
 import math
 import pathlib
 
@@ -24,7 +26,15 @@ def logged_values(bag):
 
 
 def shipped_values():
-    """{node: initial values} of the shipped bag, sim_node's completed with SIM_ADDED_SINCE."""
+    """{node: initial values} of the shipped bag, sim_node's completed with SIM_ADDED_SINCE
+    (a copy of its own for each caller, who may change it)."""
+    return copy.deepcopy(_shipped_values())
+
+
+@functools.cache
+def _shipped_values():
+    """Read once a process: opening the bag and its parameter log took 0.3 CPU s, and the
+    modules that share these values call for them at collection and in most tests."""
     initial, _ = logged_values(open_bag(SHIPPED))
     return {**initial, 'sim_node': {**SIM_ADDED_SINCE, **initial['sim_node']}}
 
