@@ -85,6 +85,7 @@ class SimNode(RigNode):
         self._sample = None
         self._observed_k = -1
         self._ready_since = None
+        self._held_since, self._held_said = None, False  # by the subscribers, said once
         self.waiting_for = "the loop's nodes"  # until the start (see _graph_ready)
         self.clock_pub = self.publisher(topics.CLOCK)
         self.sample_clock_pub = self.publisher(topics.SAMPLE_CLOCK)
@@ -131,11 +132,25 @@ class SimNode(RigNode):
         # said on /diagnostics until the start: what a user (or a test) sees it wait for
         self.waiting_for = ('start_delay_s' if complete else 'wait_for_subscribers' if links
                             else 'the loop\'s nodes')
+        self._say_what_holds_the_start(links and not complete)
         if not complete:
             self._ready_since = None
         elif self._ready_since is None:
             self._ready_since = time.monotonic()
         return complete and time.monotonic() - self._ready_since >= self.start_delay_s
+
+    def _say_what_holds_the_start(self, holding):
+        """Once, if the subscribers have held the start for SUBSCRIBERS_PATIENCE_S: which
+        recorder matched what, or which publisher is short of the subscribers it sees."""
+        if not holding:
+            self._held_since = None
+        elif self._held_since is None:
+            self._held_since = time.monotonic()
+        elif not self._held_said and time.monotonic() - self._held_since > SUBSCRIBERS_PATIENCE_S:
+            self._held_said = True
+            self.get_logger().warn(
+                f'waiting {SUBSCRIBERS_PATIENCE_S:g} s for wait_for_subscribers: '
+                f'{self.subscribers_detail(self.sample_publishers)}')
 
     def _publish_sample(self):
         """The loop's inputs at t_k: the scan tick, then the sensor charge."""
@@ -279,6 +294,8 @@ class SimNode(RigNode):
                   'daq_watchdog_tripped': self.daq.tripped, 'daq_watchdog_trips': self.daq.trips}
         if self._sent_at is None:
             values['waiting_for'] = self.waiting_for
+            if self.waiting_for == 'wait_for_subscribers':
+                values['waiting_detail'] = self.subscribers_detail(self.sample_publishers)
         if self.latency.count:
             values.update({f'latency_p{q}_s': f'{self.latency.percentile(q):.6f}'
                            for q in (50, 99)})
@@ -345,6 +362,9 @@ RECORDER_PATIENCE_S = 4.0
 # A real-time run checks that its graph is there this often until it starts; checked at the
 # sample rate (2 kHz), a waiting sim_node took a quarter of a core.
 START_POLL_S = 0.01
+# A start held this long [s] by the subscribers is said once in the log, with what holds it
+# (a recorder's match that never came held a run beside a busy loop for 120 s, unsaid).
+SUBSCRIBERS_PATIENCE_S = 10.0
 
 
 def _watch_period_s(lockstep_timeout_s):

@@ -234,6 +234,14 @@ class RigNode(Node):
             p.get_subscription_count() >= self.count_subscribers(p.topic_name)
             for p in publishers)
 
+    def subscribers_detail(self, publishers):
+        """What keeps :meth:`subscribers_ready` false, in words ('' when nothing does)."""
+        unmatched = [f'{p.topic_name}: {p.get_subscription_count()} of the '
+                     f'{self.count_subscribers(p.topic_name)} subscribers matched'
+                     for p in publishers
+                     if p.get_subscription_count() < self.count_subscribers(p.topic_name)]
+        return '; '.join(filter(None, [self._named_subscribers.unready_detail(), *unmatched]))
+
     def steady_timer(self, period_s, callback):
         """A timer on the steady wall clock, independent of sim time."""
         return self.create_timer(period_s, callback, clock=Clock(clock_type=STEADY))

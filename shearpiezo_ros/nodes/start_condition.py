@@ -33,9 +33,26 @@ class NamedSubscribers:
                         for n in names}
         self.counts = {}  # name -> {topic: matched publishers}, from the latest answer
         self.asking = {}  # name -> (pending future, steady time it was asked)
+        self.unready = set(self.clients)  # as the latest ready() found them
 
     def ready(self):
-        return all([self._ready(name) for name in self.clients])  # asks each of them
+        self.unready = {name for name in self.clients if not self._ready(name)}  # asks each
+        return not self.unready
+
+    def unready_detail(self):
+        """Why the nodes the latest :meth:`ready` found unready are so, in words."""
+        parts = []
+        for name in sorted(self.unready):
+            counts = self.counts.get(name)
+            if counts is None:
+                seen = name in self.node.get_node_names()
+                parts.append(f'{name} has not said what it matched' if seen
+                             else f'{name} is not on the graph')
+                continue
+            parts += [f'{name} matched {matched} of the {self.node.count_publishers(topic)} '
+                      f'publishers of {topic}' for topic, matched in sorted(counts.items())
+                      if matched < self.node.count_publishers(topic)]
+        return '; '.join(parts)
 
     def _ready(self, name):
         counts = self.counts.get(name)

@@ -115,6 +115,8 @@ def test_sim_node_waits_for_the_named_recorder_then_the_bag_starts_at_the_first_
                60, what='sim_node waiting for its recorder')
     probe_node.destroy_subscription(sub)
     assert all(r['sample'] == '0' and 'waiting_for' in r for r in reports), reports
+    held = [r['waiting_detail'] for r in reports if r['waiting_for'] == 'wait_for_subscribers']
+    assert held and all(d.startswith('bag_recorder is not on the graph') for d in held), held
     assert procs['sim_node'].poll() is None
     assert 'finished' not in processes.log(procs['sim_node'])
     recorder = start_recorder(processes, probe_node, tmp_path / 'late')

@@ -54,6 +54,9 @@ class SourceNode:
     def count_publishers(self, _topic):
         return 1
 
+    def get_node_names(self):
+        return ['bag_recorder']
+
 
 def test_a_lost_answer_is_asked_again_and_the_new_answer_makes_it_ready(monkeypatch):
     """Seen under load: the recorder's answer was lost ('failed to send response') and the
@@ -81,3 +84,18 @@ def test_an_answer_that_comes_late_after_a_resend_is_still_taken():
     assert not condition.ready()  # matched to none of the publishers the source sees yet
     node.clients[0].calls[1].answer_with({'/actuator/applied_voltage': 1})
     assert condition.ready()
+
+
+def test_what_holds_the_start_is_said_per_recorder_and_topic():
+    """A start held beside a busy loop for 120 s said only 'wait_for_subscribers'."""
+    node = SourceNode()
+    condition = NamedSubscribers(node, ['bag_recorder', 'other_recorder'])
+    condition.ready()
+    assert condition.unready_detail() == ('bag_recorder has not said what it matched; '
+                                          'other_recorder is not on the graph')
+    node.clients[0].calls[0].answer_with({'/rosout': 0, '/sensor/voltage': 1})
+    node.clients[1].calls[0].answer_with({'/rosout': 1})
+    assert not condition.ready()
+    assert condition.unready_detail() == 'bag_recorder matched 0 of the 1 publishers of /rosout'
+    node.clients[0].calls[1].answer_with({'/rosout': 1, '/sensor/voltage': 1})
+    assert condition.ready() and condition.unready_detail() == ''
