@@ -141,10 +141,19 @@ def test_the_recorder_says_how_many_publishers_each_subscription_is_matched_to(
         wait_until(future.done, 10, what='the answer')
         return json.loads(future.result().message)
     assert matched() == {topics.ACTUATOR_APPLIED.name: 0}
-    probe_node.create_publisher(topics.ACTUATOR_APPLIED.type, topics.ACTUATOR_APPLIED.name,
-                                topics.ACTUATOR_APPLIED.qos)
-    wait_until(lambda: matched() == {topics.ACTUATOR_APPLIED.name: 1}, 30,
-               what='the probe matched')
+    publisher = probe_node.create_publisher(topics.ACTUATOR_APPLIED.type,
+                                            topics.ACTUATOR_APPLIED.name,
+                                            topics.ACTUATOR_APPLIED.qos)
+    try:
+        wait_until(lambda: matched() == {topics.ACTUATOR_APPLIED.name: 1}, 30,
+                   what='the probe matched')
+    finally:
+        # left on the probe, it was a publisher of the loop's topic that every later
+        # run's recorder had to match before sim_node would start
+        probe_node.destroy_publisher(publisher)
+        probe_node.destroy_client(client)
+
+
 def graph_up(processes, tmp_path, duration_s, *options, sim=None):
     """`shearpiezo graph up --lockstep` (or ``options``: '--composed', '--realtime') with
     sim_node waiting for the recorder (``sim``: more of sim_node's parameters), as the
