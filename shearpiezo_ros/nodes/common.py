@@ -230,17 +230,22 @@ class RigNode(Node):
         matching of its endpoints, and a message published in between is lost to that
         subscriber. Every subscription QoS of the graph matches its RELIABLE, VOLATILE
         publishers, so the counts compare like with like."""
-        return self._named_subscribers.ready() and all(
-            p.get_subscription_count() >= self.count_subscribers(p.topic_name)
-            for p in publishers)
+        return self._named_subscribers.ready() and not any(
+            self._short_of_subscribers(publishers))
 
     def subscribers_detail(self, publishers):
         """What keeps :meth:`subscribers_ready` false, in words ('' when nothing does)."""
-        unmatched = [f'{p.topic_name}: {p.get_subscription_count()} of the '
-                     f'{self.count_subscribers(p.topic_name)} subscribers matched'
-                     for p in publishers
-                     if p.get_subscription_count() < self.count_subscribers(p.topic_name)]
+        unmatched = [f'{p.topic_name}: {matched} of the {seen} subscribers matched'
+                     for p, matched, seen in self._short_of_subscribers(publishers)]
         return '; '.join(filter(None, [self._named_subscribers.unready_detail(), *unmatched]))
+
+    def _short_of_subscribers(self, publishers):
+        """(publisher, matched, seen), lazily, of each of ``publishers`` matched to fewer
+        subscribers than the graph shows on its topic."""
+        for p in publishers:
+            matched, seen = p.get_subscription_count(), self.count_subscribers(p.topic_name)
+            if matched < seen:
+                yield p, matched, seen
 
     def steady_timer(self, period_s, callback):
         """A timer on the steady wall clock, independent of sim time."""

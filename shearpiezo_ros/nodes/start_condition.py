@@ -49,15 +49,23 @@ class NamedSubscribers:
                 parts.append(f'{name} has not said what it matched' if seen
                              else f'{name} is not on the graph')
                 continue
-            parts += [f'{name} matched {matched} of the {self.node.count_publishers(topic)} '
-                      f'publishers of {topic}' for topic, matched in sorted(counts.items())
-                      if matched < self.node.count_publishers(topic)]
+            parts += [f'{name} matched {matched} of the {seen} publishers of {topic}'
+                      for topic, matched, seen in self._short(counts)]
         return '; '.join(parts)
+
+    def _short(self, counts):
+        """(topic, matched, seen) of each topic of a recorder's answer whose matched
+        publishers fall short of those this node sees, by topic."""
+        short = []
+        for topic, matched in sorted(counts.items()):
+            seen = self.node.count_publishers(topic)
+            if matched < seen:
+                short.append((topic, matched, seen))
+        return short
 
     def _ready(self, name):
         counts = self.counts.get(name)
-        if counts is not None and all(matched >= self.node.count_publishers(topic)
-                                      for topic, matched in counts.items()):
+        if counts is not None and not self._short(counts):
             return True
         if self.clients[name].service_is_ready():
             self._ask(name)
