@@ -148,9 +148,18 @@ def ros_domain():
 _ISOLATION = {}  # 'shm': whether this process's test files each get a /dev/shm
 
 
-@pytest.fixture(scope='module')
+@pytest.fixture
 def probe_node(ros_domain):
-    """An rclpy node in the test process on the file's domain, spun in a background thread."""
+    """An rclpy node in the test process on the file's domain, spun in a background thread:
+    the file's tests share it unless a test killed a process (harness.probe)."""
+    from harness import probe
+    return probe.node()
+
+
+@pytest.fixture(scope='module')
+def module_probe(ros_domain):
+    """``probe_node`` for a module-scoped fixture (a graph the file's tests share) to use
+    while it sets up: a later test may be given a new probe."""
     from harness import probe
     return probe.node()
 

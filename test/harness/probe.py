@@ -6,10 +6,11 @@ _state = {}
 
 
 def node():
-    """The probe node of the current ROS_DOMAIN_ID (created on first use; the one of another
-    domain is shut down)."""
+    """The probe node of the current ROS_DOMAIN_ID: created on first use, and again after a
+    process of its domain was SIGKILLed (:func:`outlived_a_killed_process`); the one of
+    another domain is shut down."""
     domain = os.environ['ROS_DOMAIN_ID']
-    if _state.get('domain') != domain:
+    if _state.get('domain') != domain or _state.get('outlived_a_kill'):
         shutdown()
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
@@ -42,6 +43,16 @@ def _spin(executor, context):
             if context.ok():
                 raise
             return
+
+
+def outlived_a_killed_process():
+    """A process was SIGKILLed beside the probe: the next test gets a new probe. A Fast DDS
+    participant that outlives a killed one may keep writing to the dead one's shared-memory
+    port after a new process took it over (eProsima/Fast-DDS#5053): seen in the suite, the
+    recorder started right after a killed one matched every /parameter_events publisher
+    sim_node saw but one, for 117 s, and the run never started."""
+    if 'node' in _state:
+        _state['outlived_a_kill'] = True
 
 
 def spinning():

@@ -56,8 +56,7 @@ class ProcessGroup:
             try:
                 proc.wait(max(deadline - time.monotonic(), 0.0))
             except subprocess.TimeoutExpired:
-                _signal_group(proc, signal.SIGKILL)
-                proc.wait()
+                kill(proc)
             _signal_group(proc, signal.SIGKILL)  # children that outlived their parent
         return [proc.returncode for proc in procs]
 
@@ -73,10 +72,10 @@ class ProcessGroup:
                          + '\n'.join(lines))
         return '\n'.join(parts)
 
-    def kill(self, proc):
+    @staticmethod
+    def kill(proc):
         """SIGKILL the process group at once: a crash, as far as the others can tell."""
-        _signal_group(proc, signal.SIGKILL)
-        proc.wait()
+        kill(proc)
 
     def stop_all(self):
         self.stop_many(list(reversed(self._procs)))
@@ -84,6 +83,15 @@ class ProcessGroup:
     @staticmethod
     def log(proc):
         return proc.log_path.read_text(errors='replace')
+
+
+def kill(proc):
+    """SIGKILL ``proc``'s group and wait for it; the test's probe is renewed for the next
+    test (harness.probe.outlived_a_killed_process)."""
+    _signal_group(proc, signal.SIGKILL)
+    proc.wait()
+    from harness import probe
+    probe.outlived_a_killed_process()
 
 
 def _signal_group(proc, sig):

@@ -24,12 +24,12 @@ RATE_HZ = 200.0
 
 
 @pytest.fixture(scope='module')
-def graph(tmp_path_factory, probe_node):
+def graph(tmp_path_factory, module_probe):
     """The whole graph, shared by this module's tests (each leaves the values it found)."""
     group = ProcessGroup(tmp_path_factory.mktemp('param_cli'))
     try:
         rate = {'sample_rate_hz': RATE_HZ}
-        start_graph(group, probe_node, sim={**rate, 'lockstep': False},
+        start_graph(group, module_probe, sim={**rate, 'lockstep': False},
                     rig={name: rate for name in RIG_NODES})
         yield group
     finally:

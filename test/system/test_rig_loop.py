@@ -20,6 +20,7 @@ import pytest
 import yaml
 from mcap.reader import make_reader
 
+from harness import probe
 from harness.commands import run_as_typed, user_environment
 from harness.processes import stat, wait_until
 from shearpiezo_ros import paths, topics
@@ -227,6 +228,7 @@ def test_killing_the_ros_side_ramps_the_loop_to_0_v_and_ends_it(driven_config, p
     wait_until_driven(probe_node)
     os.kill(proc.pid, signal.SIGKILL)  # the ROS side only: its loop is left running
     proc.wait()
+    probe.outlived_a_killed_process()
     err = proc.stderr.read()
     wait_until(lambda: ended(loop_pid), 30, what='the loop ended')
     assert 'the ROS side was silent at sample' in err and 'ramped to 0 V' in err, err

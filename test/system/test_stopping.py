@@ -14,6 +14,7 @@ import time
 
 import pytest
 
+from harness import probe
 from harness.graph import STOP_BOUND_S
 from harness.processes import alive, children, rig_node_children, threads_state, wait_until
 from shearpiezo_ros import topics
@@ -71,9 +72,11 @@ class Tool:
         """SIGKILL the tool and its nodes; wait until they are gone (they hold the domain's
         claim, which the next test's graph needs)."""
         pids = {self.proc.pid, *self.nodes, *children(self.proc.pid)}
-        for pid in pids:
-            if alive(pid):
-                os.kill(pid, signal.SIGKILL)
+        killed = [pid for pid in pids if alive(pid)]
+        for pid in killed:
+            os.kill(pid, signal.SIGKILL)
+        if killed:
+            probe.outlived_a_killed_process()
         self.proc.wait()
         wait_until(lambda: not any(alive(pid) for pid in pids), 10.0, what='teardown')
         self.out.close()

@@ -47,7 +47,7 @@ class View:
 
 
 @pytest.fixture(scope='module')
-def rig(tmp_path_factory, probe_node):
+def rig(tmp_path_factory, module_probe):
     """The graph and a view of it with the applied voltage at full rate (to see the e-stop's
     ramp)."""
     from harness.processes import ProcessGroup
