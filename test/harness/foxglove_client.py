@@ -6,8 +6,10 @@ messages are those of ``foxglove.websocket.v1``, which it no longer accepts).
 """
 import itertools
 import json
+import socket
 import struct
 import time
+import urllib.parse
 
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
@@ -19,18 +21,36 @@ _DATA_HEADER = struct.Struct('<BIQ')  # opcode, subscription id, log time [ns]
 _CALL_HEADER = struct.Struct('<BIII')  # opcode, service id, call id, encoding length
 
 
+def _socket(url, timeout_s, receive_buffer_bytes):
+    """A TCP socket connected to ``url``'s host and port with that receive buffer, or None
+    (websockets connects its own)."""
+    if receive_buffer_bytes is None:
+        return None
+    address = urllib.parse.urlsplit(url)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, receive_buffer_bytes)
+    sock.settimeout(timeout_s)
+    sock.connect((address.hostname, address.port))
+    sock.settimeout(None)
+    return sock
+
+
 class FoxgloveClient:
     """One connection; read with :meth:`until` (JSON and data are queued as they come)."""
 
-    def __init__(self, url, timeout_s=20.0, keepalive=True, max_queue=16):
+    def __init__(self, url, timeout_s=20.0, keepalive=True, max_queue=16,
+                 receive_buffer_bytes=None):
         """``keepalive``: ping the server every 20 s and give up when no pong comes within
         20 s (the websockets default); a client that stops reading must not, since the
         pong waits behind what it left unread. ``max_queue``: how many messages the
         connection's reading thread takes off the socket ahead of :meth:`until` (the
-        websockets default, 16, hands them over a few at a time)."""
+        websockets default, 16, hands them over a few at a time). ``receive_buffer_bytes``:
+        the socket's receive buffer, fixed before it connects (else the kernel grows it to
+        megabytes, which a client that stops reading fills first)."""
         self._connection = connect(url, subprotocols=[SUBPROTOCOL], open_timeout=timeout_s,
                                    compression=None, ping_interval=20.0 if keepalive else None,
-                                   max_queue=max_queue)
+                                   max_queue=max_queue,
+                                   sock=_socket(url, timeout_s, receive_buffer_bytes))
         self.ws = self._connection.__enter__()
         self.server_info = None
         self.channels = {}  # topic -> advertised channel

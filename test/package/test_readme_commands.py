@@ -64,10 +64,11 @@ class WithGraph(Run):
 
 
 class Background:
-    """Long-running: started, seen working, stopped by SIGINT with exit 0 within STOP_BOUND_S."""
+    """Long-running: started, seen working, stopped by SIGINT with exit 0 within STOP_BOUND_S
+    (``in_session``: by the README's tuning session, which runs it for its other shell)."""
 
-    def __init__(self, bad, ready):
-        self.bad, self.ready = bad, ready
+    def __init__(self, bad, ready, in_session=False):
+        self.bad, self.ready, self.in_session = bad, ready, in_session
 
 
 class Elsewhere:
@@ -104,7 +105,8 @@ COMMANDS = {
     'make demo': Elsewhere('test/system/test_demo.py::make demo'),
     'make test': Elsewhere('.ci/run::make test'),
     'make check': Elsewhere('Makefile::test: check'),  # .ci/run's make test runs it first
-    'shearpiezo graph up': Background('shearpiezo graph up --duration -1', graph_ready),
+    'shearpiezo graph up': Background('shearpiezo graph up --duration -1', graph_ready,
+                                      in_session=True),
     'shearpiezo param list /ppf_controller': WithGraph(
         'shearpiezo param list /no_such_node --timeout 1', expect_out=r'(?m)^  gain$'),
     'shearpiezo param get /ppf_controller gain': WithGraph(
@@ -280,29 +282,38 @@ def descendants_alive(pid):
 
 
 @pytest.mark.parametrize('command', [c for c, s in COMMANDS.items()
-                                     if isinstance(s, Background)])
+                                     if isinstance(s, Background) and not s.in_session])
 def test_readme_background_command_stops_on_ctrl_c(command, scratch):
     spec, env = COMMANDS[command], user_environment()
     proc = start(command, scratch, env)
     try:
-        wait_until(lambda: spec.ready(env, scratch) or proc.poll() is not None, 120,
-                   interval=0.5, what=f'{command!r} working')
-        assert proc.poll() is None, proc.communicate()
-        code, _ = stop_within(proc, STOP_BOUND_S)
-        assert code == 0, f'{command!r} exit {code} after SIGINT: {proc.communicate()}'
-        wait_until(lambda: not descendants_alive(proc.pid), 2.0, what='its children gone')
+        wait_working(proc, command, spec, scratch, env)
+        assert_stops_on_ctrl_c(proc, command)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
 
 
+def wait_working(proc, command, spec, scratch, env):
+    wait_until(lambda: spec.ready(env, scratch) or proc.poll() is not None, 120,
+               interval=0.5, what=f'{command!r} working')
+    assert proc.poll() is None, proc.communicate()
+
+
+def assert_stops_on_ctrl_c(proc, command):
+    """A SIGINT ends ``proc`` with exit 0 within STOP_BOUND_S, and its children with it."""
+    code, _ = stop_within(proc, STOP_BOUND_S)
+    assert code == 0, f'{command!r} exit {code} after SIGINT: {proc.communicate()}'
+    wait_until(lambda: not descendants_alive(proc.pid), 2.0, what='its children gone')
+
+
 def test_readme_graph_session_as_written(scratch):
-    """The README's tuning session: `graph up`, then each command of the other shell."""
-    env = user_environment()
-    proc = start('shearpiezo graph up', scratch, env)
+    """The README's tuning session: `graph up`, then each command of the other shell, then
+    Ctrl-C on `graph up`: its Background test, here, where the graph is up anyway."""
+    env, graph_up = user_environment(), 'shearpiezo graph up'
+    proc = start(graph_up, scratch, env)
     try:
-        wait_until(lambda: graph_ready(env, scratch) or proc.poll() is not None, 120,
-                   interval=0.5, what='the graph up')
+        wait_working(proc, graph_up, COMMANDS[graph_up], scratch, env)
         for command, spec in COMMANDS.items():
             if not isinstance(spec, WithGraph):
                 continue
@@ -313,8 +324,7 @@ def test_readme_graph_session_as_written(scratch):
                 assert_one_line_error(result, command)
             if spec.expect_out:
                 assert re.search(spec.expect_out, result.stdout), (command, result.stdout)
-        code, _ = stop_within(proc, STOP_BOUND_S)
-        assert code == 0, proc.communicate()
+        assert_stops_on_ctrl_c(proc, graph_up)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)

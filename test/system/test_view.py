@@ -213,6 +213,9 @@ SLOWED_AT_MOST = 3.0
 # reads again: handed over 16 at a time (the websockets default), reading back the 68 000
 # messages queued for it took 21 s; it stops reading all the same.
 STUCK_MAX_QUEUE = 4096
+# Its socket's receive buffer: the kernel's own grew to megabytes, which the view filled for
+# 10 s before its queue for the client did (the drop to see).
+STUCK_RECEIVE_BYTES = 1 << 16
 
 
 def clocks(client, subscription):
@@ -241,8 +244,8 @@ def test_a_client_that_stops_reading_is_dropped_for_and_slows_no_one(rig, proces
     other subscribes every channel and stops reading."""
     view = View(processes, '--rate-hz', '0')  # every message of every topic
     log = view.proc.log_path.read_text
-    with view.client() as good, view.client(keepalive=False,
-                                                  max_queue=STUCK_MAX_QUEUE) as stuck:
+    with view.client() as good, view.client(keepalive=False, max_queue=STUCK_MAX_QUEUE,
+                                            receive_buffer_bytes=STUCK_RECEIVE_BYTES) as stuck:
         clock = good.subscribe(topics.CLOCK.name)
         alone = speed(good, clock, 0, 'the graph\'s speed with one client')
         watched = {topic: stuck.subscribe(topic) for topic in stuck.channels}
