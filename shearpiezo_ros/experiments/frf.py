@@ -104,9 +104,9 @@ def h1_estimate(u, y, sample_rate_hz, nperseg, window='hann', noverlap=None):
         Segment length [samples]; the resolution is sample_rate_hz / nperseg. For a periodic
         excitation use one period and ``window='boxcar'``: no leakage in steady state.
     window : str
-        Window of each segment (scipy.signal.get_window name).
+        Window of each segment: 'hann' (periodic) or 'boxcar'.
     noverlap : int, optional
-        Overlap [samples]; nperseg // 2 by default.
+        Overlap [samples], 0 <= noverlap < nperseg; nperseg // 2 by default.
 
     Returns
     -------
@@ -119,11 +119,11 @@ def h1_estimate(u, y, sample_rate_hz, nperseg, window='hann', noverlap=None):
         raise ValueError(f'u and y must have the same length, got {u.size} and {y.size}')
     if not 16 <= nperseg <= u.size:
         raise ValueError(f'nperseg must be in 16..{u.size}, got {nperseg}')
-    import scipy.signal  # here: importing it takes 1.4 s, and only the estimates need it
-    kw = dict(fs=sample_rate_hz, window=window, nperseg=nperseg, noverlap=noverlap)
-    f, s_uu = scipy.signal.welch(u, **kw)
-    _, s_yy = scipy.signal.welch(y, **kw)
-    _, s_uy = scipy.signal.csd(u, y, **kw)  # scipy: conj(U) Y, so S_uy / S_uu = Y / U
+    noverlap = nperseg // 2 if noverlap is None else noverlap
+    if not 0 <= noverlap < nperseg:
+        raise ValueError(f'noverlap must be in 0..{nperseg - 1}, got {noverlap}')
+    s_uu, s_yy, s_uy = _averaged_spectra(u, y, nperseg, noverlap, _window(window, nperseg))
+    f = np.fft.rfftfreq(nperseg, 1.0 / sample_rate_hz)
     floor = 1e-12 * s_uu.max()
     excited = s_uu > floor
     h = np.where(excited, s_uy / np.where(excited, s_uu, 1.0), 0.0)
@@ -131,6 +131,34 @@ def h1_estimate(u, y, sample_rate_hz, nperseg, window='hann', noverlap=None):
     ok = excited & (denominator > 0)
     coherence = np.where(ok, np.abs(s_uy) ** 2 / np.where(ok, denominator, 1.0), 0.0)
     return FrfEstimate(f, h, np.clip(coherence, 0.0, 1.0))
+
+
+def _window(name, n):
+    """The segment window: periodic Hann (scipy's 'hann') or rectangular ('boxcar')."""
+    if name == 'hann':
+        return 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(n) / n)
+    if name == 'boxcar':
+        return np.ones(n)
+    raise ValueError(f"window must be 'hann' or 'boxcar', got {name!r}")
+
+
+def _averaged_spectra(u, y, nperseg, noverlap, window):
+    """S_uu, S_yy and S_uy = conj(U) Y, averaged over the segments of ``nperseg`` samples
+    ``nperseg - noverlap`` apart (each with its mean removed, then windowed), one-sided.
+
+    Welch's estimates up to one real factor per bin (the density scaling), which every
+    ratio the estimator takes cancels. Plain numpy: importing scipy.signal took 0.5 CPU s
+    of each experiment's start-up."""
+    starts = np.arange(0, u.size - nperseg + 1, nperseg - noverlap)
+    segments = starts[:, None] + np.arange(nperseg)
+
+    def spectrum(x):
+        parts = x[segments]
+        return np.fft.rfft((parts - parts.mean(axis=1, keepdims=True)) * window, axis=1)
+
+    u_f, y_f = spectrum(u), spectrum(y)
+    return (np.mean(np.abs(u_f) ** 2, axis=0), np.mean(np.abs(y_f) ** 2, axis=0),
+            np.mean(np.conj(u_f) * y_f, axis=0))
 
 
 def sweep_stop_hz(requested_hz, sample_rate_hz):
@@ -184,11 +212,13 @@ def chirp(sample_rate_hz, period_s, amplitude_v, f_start_hz=1.0, f_stop_hz=1000.
     if n < 16 or not isinstance(periods, int) or periods < 1:
         raise ValueError(f'need period_s >= 16 samples and periods >= 1, got {period_s!r}, '
                          f'{periods!r}')
-    import scipy.signal
+    # the instantaneous frequency f_start k^(t/T), k = f_stop / f_start, integrated: the
+    # phase, and its sine (scipy.signal.chirp's 'logarithmic' with phi = -90 deg)
+    duration_s, ratio = n / sample_rate_hz, f_stop_hz / f_start_hz
     t = np.arange(n) / sample_rate_hz
-    one = amplitude_v * scipy.signal.chirp(t, f_start_hz, n / sample_rate_hz, f_stop_hz,
-                                           method='logarithmic', phi=-90.0)
-    return np.tile(one, periods)
+    phase = 2.0 * np.pi * f_start_hz * duration_s / np.log(ratio) * (
+        ratio ** (t / duration_s) - 1.0)
+    return np.tile(amplitude_v * np.sin(phase), periods)
 
 
 def interpolate(estimate_f_hz, response, at_hz):

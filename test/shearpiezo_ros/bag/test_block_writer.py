@@ -332,6 +332,9 @@ def test_an_existing_path_is_refused_and_nothing_is_overwritten(tmp_path):
     assert open_bag(bag).topics == {}
 
 
+# Messages the killed writer writes: two whole 1 MiB chunks (14 000 messages of 75 bytes
+# each) and the open one; 100 000 (seven chunks) took twice the time for the same property.
+KILLED_MESSAGES = 40_000
 KILLED_BLOCK_WRITER = '''
 import os, signal, sys
 import numpy as np
@@ -339,7 +342,7 @@ from shearpiezo_ros import cdr
 from shearpiezo_ros.bag.block_writer import BlockBagWriter
 writer = BlockBagWriter(sys.argv[1], chunk_compression=sys.argv[2])
 topic = writer.add_topic('/sensor/voltage', 'geometry_msgs/msg/Vector3Stamped', size=44)
-for start in range(0, 100000, 1000):
+for start in range(0, int(sys.argv[3]), 1000):
     stamps = np.arange(start, start + 1000) * 500_000
     writer.write_block(topic, stamps, cdr.pack_scalars(stamps, stamps * 1e-9))
 os.kill(os.getpid(), signal.SIGKILL)
@@ -349,13 +352,14 @@ os.kill(os.getpid(), signal.SIGKILL)
 @pytest.mark.parametrize('chunk_compression', CHUNK_COMPRESSIONS)
 def test_a_killed_writer_leaves_its_whole_chunks(tmp_path, chunk_compression):
     path = tmp_path / 'killed'
-    subprocess.run([sys.executable, '-c', KILLED_BLOCK_WRITER, str(path), chunk_compression])
+    subprocess.run([sys.executable, '-c', KILLED_BLOCK_WRITER, str(path), chunk_compression,
+                    str(KILLED_MESSAGES)])
     assert not (path / 'metadata.yaml').exists()
     bag = open_bag(path)
     assert bag.damage.startswith('ends at byte ') or bag.damage.startswith('damaged from')
     got = bag.scalars(SENSOR_VOLTAGE)
     # every chunk but the one open at the kill (at most a chunk's worth of messages)
-    assert 100000 - CHUNK_BYTES // (31 + 44) <= len(got.stamp_ns) < 100000
+    assert KILLED_MESSAGES - CHUNK_BYTES // (31 + 44) <= len(got.stamp_ns) < KILLED_MESSAGES
     stamps = np.arange(len(got.stamp_ns)) * 500_000
     assert np.array_equal(got.stamp_ns, stamps) and np.array_equal(got.value, stamps * 1e-9)
 

@@ -64,6 +64,41 @@ def test_chirp_stays_within_the_dac_limit_and_sweeps_the_band():
         frf.chirp(2000.0, 2.0, 100.0, 1.0, 1000.0)
 
 
+@pytest.mark.parametrize('window, noverlap', [('hann', None), ('hann', 1000), ('boxcar', 0)])
+def test_h1_and_coherence_are_those_of_scipys_welch_spectra(window, noverlap):
+    """The estimator's own spectra give what scipy.signal's welch and csd give."""
+    b, a = _sdof_discrete()
+    rng = np.random.default_rng(2)
+    u = rng.standard_normal(20000)
+    y = scipy.signal.lfilter(b, a, u) + 0.1 * rng.standard_normal(u.size)
+    est = frf.h1_estimate(u, y, RATE, nperseg=2048, window=window, noverlap=noverlap)
+    kw = dict(fs=RATE, window=window, nperseg=2048, noverlap=noverlap)
+    f, s_uu = scipy.signal.welch(u, **kw)
+    _, s_yy = scipy.signal.welch(y, **kw)
+    _, s_uy = scipy.signal.csd(u, y, **kw)
+    np.testing.assert_array_equal(est.frequencies_hz, f)
+    excited = s_uu > 1e-12 * s_uu.max()  # not DC, which each segment's mean removal empties
+    np.testing.assert_allclose(est.response[excited], (s_uy / s_uu)[excited], rtol=1e-9)
+    np.testing.assert_allclose(est.coherence[excited],
+                               (np.abs(s_uy) ** 2 / (s_uu * s_yy))[excited], rtol=1e-9)
+    assert not est.response[~excited].any() and not est.coherence[~excited].any()
+
+
+def test_chirp_is_scipys_logarithmic_sweep_from_0_v():
+    u = frf.chirp(2000.0, 1.5, 100.0, 1.0, 700.0, periods=2)
+    t = np.arange(3000) / 2000.0
+    one = 100.0 * scipy.signal.chirp(t, 1.0, 1.5, 700.0, method='logarithmic', phi=-90.0)
+    np.testing.assert_allclose(u, np.tile(one, 2), rtol=0, atol=1e-9)
+    assert u[0] == 0.0
+
+
+def test_h1_refuses_a_window_or_overlap_it_does_not_have():
+    with pytest.raises(ValueError, match="window must be 'hann' or 'boxcar', got 'hamming'"):
+        frf.h1_estimate(np.ones(100), np.ones(100), RATE, 32, window='hamming')
+    with pytest.raises(ValueError, match='noverlap must be in 0..31, got 32'):
+        frf.h1_estimate(np.ones(100), np.ones(100), RATE, 32, noverlap=32)
+
+
 def test_sweep_is_capped_at_0_4_of_the_rate_and_says_so():
     assert frf.sweep_stop_hz(1000.0, 10000.0) == (1000.0, None)
     stop, note = frf.sweep_stop_hz(1000.0, 2000.0)
