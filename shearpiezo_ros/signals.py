@@ -151,6 +151,13 @@ def bound_exit(seconds=TEARDOWN_BOUND_S):
     faulthandler.dump_traceback_later(seconds, exit=True)
 
 
+def say_where_a_crash_happened():
+    """A fatal signal (SIGSEGV, SIGABRT, SIGBUS, SIGFPE, SIGILL) prints each thread's Python
+    stack on stderr before the process dies of it, as it would have. Seen once under load: a
+    ppf_controller died at its start with status -11, and nothing said where."""
+    faulthandler.enable()
+
+
 def prepare_dds(environ=os.environ):
     """What every entry point does before rclpy starts: discovery on this machine unless the
     user chose otherwise, and the package's Fast DDS profile unless the user has one."""

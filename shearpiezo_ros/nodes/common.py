@@ -393,6 +393,7 @@ def main_for(*node_classes, args=None):
     """
     argv = list(sys.argv if args is None else args)
     prog = os.path.basename(argv[0]) if argv else node_classes[0].__name__
+    signals.say_where_a_crash_happened()
     signals.prepare_dds()
     previous = signals.install()  # until spin_nodes takes over: raise signals.Stopped
     nodes = None

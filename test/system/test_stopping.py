@@ -234,3 +234,15 @@ def test_a_node_started_with_sigint_ignored_still_stops_on_sigint(tool, processe
     finally:
         proc.kill()
         proc.wait()
+
+
+def test_a_node_that_crashes_says_where_and_dies_of_the_signal(processes, probe_node):
+    name = f'ppf_controller_crashing_{os.getpid()}'
+    proc = processes.start('ppf_controller', '--ros-args', '-r', f'__node:={name}')
+    with ParameterClient(name, timeout_s=START_TIMEOUT_S, node=probe_node) as client:
+        client.get('gain')  # spinning
+    os.kill(proc.pid, signal.SIGSEGV)  # as a crash in the middleware would
+    assert proc.wait(STOP_BOUND_S) == -signal.SIGSEGV
+    probe.outlived_a_killed_process()
+    log = processes.log(proc)
+    assert 'Fatal Python error: Segmentation fault' in log and 'File "' in log, log
